@@ -1,0 +1,461 @@
+"""YAML configuration, validated into frozen dataclasses.
+
+Every section has defaults, so an empty file is a valid configuration (the daemon's defaults:
+the paper's vehicle and gains with rotor and tilt limits on).  The loader is strict: an unknown
+key, a value of the wrong type or out of range is a :class:`ConfigError` whose message names the
+dotted key path, e.g. ``controller.iftsmc.position.k1: expected a number, got 'four'``.
+
+Units are in the key names (``_s``, ``_m``, ``_hz``, ``_deg`` ...).  Vectors are per axis of the
+core frame (the paper's z-up world, NWU; body FLU), see ``fcu.frames``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+Vec3 = tuple[float, float, float]
+
+
+class ConfigError(ValueError):
+    """A configuration problem; ``str(err)`` is one line naming the key."""
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if value is not None and not value > 0:
+            raise ConfigError(f"{name}: must be > 0, got {value}")
+
+
+def _non_negative(obj: Any, *names: str) -> None:
+    for name in names:
+        if not getattr(obj, name) >= 0:
+            raise ConfigError(f"{name}: must be >= 0, got {getattr(obj, name)}")
+
+
+# --------------------------------------------------------------------------- sections
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """The airframe (paper §3).  Rotor thrust T_i = k_t·ω_i²; inertia about body x, y, z."""
+
+    mass_kg: float = 1.7
+    inertia_kg_m2: Vec3 = (4.8e-3, 4.9e-3, 9.8e-3)
+    thrust_coeff: float = 1.0  # k_t
+    yaw_coeff: float = 1.0  # k_w
+    arm_length_m: float = 0.2  # l_t
+    drag_N_s_per_m: Vec3 = (5.67e-4, 5.67e-4, 5.67e-4)  # K_x, K_y, K_z
+    rotational_friction_N_m_s_per_rad: Vec3 = (5.67e-4, 5.67e-4, 5.67e-4)  # K_phi, K_theta, K_psi
+    gravity_m_s2: float = 9.81
+    # rigid_body: quaternion attitude, body rates, w x Jw.  euler: the paper's eq. (4).
+    model: Literal["rigid_body", "euler"] = "rigid_body"
+    # Per-rotor thrust limits k_t·ω² in N; null = unlimited (the paper).
+    rotor_thrust_min_N: float | None = 0.0
+    rotor_thrust_max_N: float | None = 8.5
+
+    def __post_init__(self) -> None:
+        _positive(self, "mass_kg", "thrust_coeff", "yaw_coeff", "arm_length_m", "gravity_m_s2")
+        if min(self.inertia_kg_m2) <= 0:
+            raise ConfigError("inertia_kg_m2: every component must be > 0")
+        lo, hi = self.rotor_thrust_min_N, self.rotor_thrust_max_N
+        if lo is not None and hi is not None and hi <= lo:
+            raise ConfigError("rotor_thrust_max_N: must be greater than rotor_thrust_min_N")
+
+
+@dataclass(frozen=True)
+class IftsmcLoopGains:
+    """Gains of one IFTSMC loop, eqs. (9)-(11) / (14)-(15); scalar = same on every axis."""
+
+    alpha: float = 0.5
+    k1: float = 4.0
+    k2: float = 0.2
+    k3: float = 5.0
+    k4: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.alpha < 1.0:
+            raise ConfigError("alpha: must be in (0, 1)")
+        _non_negative(self, "k1", "k2", "k3", "k4")
+
+
+@dataclass(frozen=True)
+class SmcLoopGains:
+    """Gains of the nominal SMC of eq. (17): s = c1·e + ė, u ∋ −c2·s − c3·sign(s)."""
+
+    c1: float = 1.0
+    c2: float = 3.0
+    c3: float = 0.1
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "c1", "c2", "c3")
+
+
+@dataclass(frozen=True)
+class IftsmcGains:
+    position: IftsmcLoopGains = IftsmcLoopGains()
+    attitude: IftsmcLoopGains = IftsmcLoopGains()
+
+
+@dataclass(frozen=True)
+class SmcGains:
+    position: SmcLoopGains = SmcLoopGains()
+    attitude: SmcLoopGains = SmcLoopGains()
+
+
+@dataclass(frozen=True)
+class CommandFilterConfig:
+    """Second-order filter giving Θ_c, Θ̇_c, Θ̈_c from the extracted Θ_ref (EQUATIONS A10)."""
+
+    natural_frequency_rad_s: float = 50.0
+    damping: float = 1.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "natural_frequency_rad_s", "damping")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    type: Literal["iftsmc", "smc"] = "iftsmc"
+    iftsmc: IftsmcGains = IftsmcGains()
+    smc: SmcGains = SmcGains()
+    command_filter: CommandFilterConfig = CommandFilterConfig()
+    # Guard of eq. (13): u_pz + g is clamped to at least this (default 0.1 g); activations counted.
+    thrust_guard_min_accel_m_s2: float = 0.981
+    # Tilt limit applied to the thrust vector before extraction; null = none (the paper).
+    tilt_limit_deg: float | None = 35.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "thrust_guard_min_accel_m_s2")
+        if self.tilt_limit_deg is not None and not 0.0 < self.tilt_limit_deg < 90.0:
+            raise ConfigError("tilt_limit_deg: must be in (0, 90)")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Bounded disturbances of the paper, redrawn every plant step (zero-order hold).
+
+    literal: scale·Σ_{i=1..terms} U(0,1) (MATLAB ``scale*sum(rand(10,1))``, mean scale·terms/2);
+    zero_mean_uniform: scale·Σ (U(0,1) − ½); gaussian: scale·Σ N(0,1); none: zero.
+    """
+
+    model: Literal["literal", "zero_mean_uniform", "gaussian", "none"] = "literal"
+    position_scale_m_s2: float = 0.1
+    attitude_scale_rad_s2: float = 0.02
+    terms: int = 10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "position_scale_m_s2", "attitude_scale_rad_s2")
+        if self.terms < 1:
+            raise ConfigError("terms: must be >= 1")
+
+
+@dataclass(frozen=True)
+class DelayConfig:
+    """Input delay on the four inputs U (paper eq. 6); before t = 0 the input is hover thrust."""
+
+    input_delay_s: float = 0.020
+    model: Literal["transport", "pade"] = "transport"
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "input_delay_s")
+        if self.model == "pade" and self.input_delay_s == 0.0:
+            raise ConfigError("input_delay_s: the pade model needs a delay > 0")
+
+
+@dataclass(frozen=True)
+class RatesConfig:
+    plant_hz: float = 1000.0
+    control_hz: float = 1000.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "plant_hz", "control_hz")
+        ratio = self.plant_hz / self.control_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError("control_hz: plant_hz must be an integer multiple of control_hz")
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """A reference trajectory in the core frame (NWU, z up).  Unused fields are ignored by a type."""
+
+    type: Literal["paper", "hover", "step", "circle", "figure8"] = "paper"
+    center_m: Vec3 = (0.0, 0.0, 2.0)  # hover point / circle and figure-8 centre
+    radius_m: float = 1.0  # circle radius, figure-8 half-width
+    angular_rate_rad_s: float = 0.5  # circle / figure-8 angular frequency
+    step_m: Vec3 = (1.0, 0.0, 0.0)  # step: offset applied at step_time_s
+    step_time_s: float = 1.0
+    yaw_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "radius_m", "angular_rate_rad_s")
+        _non_negative(self, "step_time_s")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """What ``fcu sim`` flies."""
+
+    trajectory: TrajectoryConfig = TrajectoryConfig()
+    duration_s: float = 20.0
+    # ref: at rest, level, at p_ref(0); origin: at rest at the origin (harder, EQUATIONS A15).
+    initial_state: Literal["ref", "origin"] = "ref"
+
+    def __post_init__(self) -> None:
+        _positive(self, "duration_s")
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """One MAVLink UDP link.  local_port null = PX4 SITL default for the instance, 0 = any free port."""
+
+    local_port: int | None = None
+    remote: str | None = None  # "HOST:PORT"; null = PX4 SITL default for the instance
+
+    def __post_init__(self) -> None:
+        if self.local_port is not None and not 0 <= self.local_port <= 65535:
+            raise ConfigError("local_port: must be in 0..65535")
+        if self.remote is not None:
+            try:
+                parse_host_port(self.remote)
+            except ConfigError as err:
+                raise ConfigError(f"remote: {err}") from None
+
+
+@dataclass(frozen=True)
+class MavlinkConfig:
+    personality: Literal["px4"] = "px4"
+    gcs: LinkConfig = LinkConfig()
+    api: LinkConfig = LinkConfig()
+    # Injected one-way transport delay on every link, both directions, in simulated time;
+    # null = the input delay τ (delay.input_delay_s).
+    transport_delay_s: float | None = None
+    jitter_s: float = 0.0  # uniform extra delay in [0, jitter_s]
+    loss: float = 0.0  # probability of dropping a datagram, each direction
+    seed: int = 0
+    peer_timeout_s: float = 5.0  # wall clock: peers heard within this get telemetry
+    max_peers: int = 8
+
+    def __post_init__(self) -> None:
+        if self.transport_delay_s is not None and self.transport_delay_s < 0:
+            raise ConfigError("transport_delay_s: must be >= 0")
+        _non_negative(self, "jitter_s")
+        if not 0.0 <= self.loss < 1.0:
+            raise ConfigError("loss: must be in [0, 1)")
+        _positive(self, "peer_timeout_s")
+        if self.max_peers < 1:
+            raise ConfigError("max_peers: must be >= 1")
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """Reference-filter limits for offboard and auto modes, after PX4's MPC_* parameters."""
+
+    xy_vel_max_m_s: float = 12.0  # MPC_XY_VEL_MAX
+    z_vel_max_up_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP
+    z_vel_max_down_m_s: float = 1.5  # MPC_Z_VEL_MAX_DN
+    xy_acc_max_m_s2: float = 5.0  # MPC_ACC_HOR_MAX
+    z_acc_max_m_s2: float = 4.0  # MPC_ACC_UP_MAX
+    jerk_max_m_s3: float = 8.0  # MPC_JERK_MAX
+    land_speed_m_s: float = 0.7  # MPC_LAND_SPEED
+    fence_radius_m: float = 200.0  # horizontal distance from home a setpoint may ask for
+    fence_alt_max_m: float = 120.0
+
+    def __post_init__(self) -> None:
+        _positive(self, *(f.name for f in dataclasses.fields(self)))
+
+
+@dataclass(frozen=True)
+class FailsafeConfig:
+    """Timeouts; the offboard-loss ones count wall-clock time (PX4 PR 12010)."""
+
+    offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T, wall clock
+    offboard_loss_land_delay_s: float = 5.0  # hold this long (wall clock) after loss, then land
+    auto_disarm_s: float = 10.0  # COM_DISARM_PRFLT: armed on the ground without takeoff, simulated time
+    land_disarm_s: float = 2.0  # COM_DISARM_LAND: after touchdown, simulated time
+    takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT
+
+    def __post_init__(self) -> None:
+        _positive(self, *(f.name for f in dataclasses.fields(self)))
+
+
+@dataclass(frozen=True)
+class HomeConfig:
+    lat_deg: float = 47.397742  # PX4 SITL's default home (Zurich)
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+    def __post_init__(self) -> None:
+        if not -90.0 <= self.lat_deg <= 90.0:
+            raise ConfigError("lat_deg: must be in [-90, 90]")
+        if not -180.0 <= self.lon_deg <= 180.0:
+            raise ConfigError("lon_deg: must be in [-180, 180]")
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    enabled: bool = True
+    listen: tuple[str, ...] = ()  # empty = tcp/127.0.0.1:(7447 + instance)
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    default_rate_hz: float = 100.0
+    rates_hz: dict[str, float] = field(default_factory=dict)  # per key, e.g. {"control/position": 1000}
+
+    def __post_init__(self) -> None:
+        _positive(self, "default_rate_hz")
+        for key, rate in self.rates_hz.items():
+            if not (isinstance(rate, (int, float)) and rate > 0):
+                raise ConfigError(f"rates_hz.{key}: must be a number > 0")
+
+
+@dataclass(frozen=True)
+class Config:
+    vehicle: VehicleConfig = VehicleConfig()
+    controller: ControllerConfig = ControllerConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    delay: DelayConfig = DelayConfig()
+    rates: RatesConfig = RatesConfig()
+    scenario: ScenarioConfig = ScenarioConfig()
+    mavlink: MavlinkConfig = MavlinkConfig()
+    limits: LimitsConfig = LimitsConfig()
+    failsafe: FailsafeConfig = FailsafeConfig()
+    home: HomeConfig = HomeConfig()
+    zenoh: ZenohConfig = ZenohConfig()
+    speed_factor: float = 1.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "speed_factor")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def digest(self) -> str:
+        """SHA-256 of the resolved configuration (canonical JSON), first 16 hex digits."""
+        text = json.dumps(self.to_dict(), sort_keys=True, default=list)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Read a YAML file (None = all defaults) into a validated :class:`Config`."""
+    if path is None:
+        return Config()
+    try:
+        text = Path(path).read_text()
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read ({err.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}:{where} not valid YAML") from None
+    if data is None:
+        data = {}
+    return config_from_mapping(Config, data, "")
+
+
+def config_from_mapping(cls: type, data: Any, path: str) -> Any:
+    """Build dataclass ``cls`` from a mapping, naming the dotted ``path`` of any bad key."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path or 'top level'}: expected a mapping, got {_show(data)}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            where = f"{path}.{key}" if path else str(key)
+            raise ConfigError(f"{where}: unknown key (allowed: {', '.join(sorted(names))})")
+    kwargs = {key: _convert(hints[key], value, f"{path}.{key}" if path else key) for key, value in data.items()}
+    try:
+        return cls(**kwargs)
+    except ConfigError as err:
+        raise ConfigError(f"{path}.{err}" if path else str(err)) from None
+
+
+def with_override(cfg: Any, dotted: str, value: Any, _parent: str = "") -> Any:
+    """Return ``cfg`` with the field at ``dotted`` (e.g. ``delay.input_delay_s``) replaced and validated."""
+    head, _, rest = dotted.partition(".")
+    here = f"{_parent}.{head}" if _parent else head
+    if not dataclasses.is_dataclass(cfg) or head not in {f.name for f in dataclasses.fields(cfg)}:
+        raise ConfigError(f"{here}: unknown key")
+    if rest:
+        value = with_override(getattr(cfg, head), rest, value, here)
+    else:
+        value = _convert(typing.get_type_hints(type(cfg))[head], value, here)
+    try:
+        return dataclasses.replace(cfg, **{head: value})
+    except ConfigError as err:
+        raise ConfigError(f"{_parent}.{err}" if _parent else str(err)) from None
+
+
+def parse_host_port(text: str) -> tuple[str, int]:
+    """'HOST:PORT' -> (host, port); ConfigError naming the text otherwise."""
+    host, sep, port = str(text).rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) <= 65535:
+        raise ConfigError(f"{text!r}: expected HOST:PORT with a port in 1..65535")
+    return host, int(port)
+
+
+def _convert(hint: Any, value: Any, path: str) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if dataclasses.is_dataclass(hint):
+        return config_from_mapping(hint, value, path)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _convert(inner[0], value, path)
+    if origin is Literal:
+        if value not in args:
+            raise ConfigError(f"{path}: expected one of {', '.join(map(str, args))}, got {_show(value)}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path}: expected a list, got {_show(value)}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{path}: expected a list of {len(args)} values, got {len(value)}")
+        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {_show(value)}")
+        return {str(k): _convert(args[1], v, f"{path}.{k}") for k, v in value.items()}
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: expected a number, got {_show(value)}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path}: must be finite, got {value}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {_show(value)}")
+        return value
+    raise TypeError(f"{path}: unsupported annotation {hint!r}")  # a bug in this module, not in the YAML
