@@ -71,6 +71,8 @@ def tracking_metrics(
 
 def json_safe(value: Any) -> Any:
     """Replace non-finite floats by None, recursively, so ``json.dumps`` writes valid JSON."""
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):

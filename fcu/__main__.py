@@ -1,0 +1,3 @@
+from fcu.cli import main
+
+raise SystemExit(main())
