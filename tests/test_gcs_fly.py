@@ -1,0 +1,154 @@
+"""`gcs fly`: its pure parts on hand-worked cases, the recording format, and the process against nothing."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+
+from fcu.reference import Reference  # noqa: E402
+from gcs_tools.fly import CsvTrajectory, SimClock, load_trajectory, setpoint_ned  # noqa: E402
+from gcs_tools.recording import FlightRecorder, read_flight_csv  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_setpoint_converts_nwu_reference_to_ned():
+    ref = Reference(1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.01, 0.02, 0.03, yaw=0.5, yaw_rate=0.1)
+    sp = setpoint_ned(ref)
+    assert sp[:9] == (1.0, -2.0, -3.0, 0.1, -0.2, -0.3, 0.01, -0.02, -0.03)
+    assert sp[9] == pytest.approx(-0.5) and sp[10] == pytest.approx(-0.1)
+
+
+def test_paper_start_point_is_2m_west_and_2m_up():
+    sp = setpoint_ned(load_trajectory("paper").sample(0.0))
+    assert sp[:3] == pytest.approx((0.0, -2.0, -2.0))  # NWU (0, 2, 2): y west -> -east, z up -> -down
+    assert sp[3:6] == pytest.approx((0.5, 0.0, -1.0))  # climbing at 1 m/s: negative down-velocity
+
+
+def test_sim_clock_follows_the_speed_factor():
+    clock = SimClock()
+    for i in range(200):  # telemetry every 10 ms of wall time, FCU 4x faster than real time
+        clock.observe(10.0 + 0.04 * i, 100.0 + 0.01 * i)
+    assert clock.speed == pytest.approx(4.0)
+    assert clock.now(100.0 + 0.01 * 199 + 0.005) == pytest.approx(10.0 + 0.04 * 199 + 0.02)
+    clock.observe(5.0, 103.0)  # an older stamp (reordered datagram) does not move the clock back
+    assert clock.now(103.0) >= 10.0 + 0.04 * 199
+
+
+def test_csv_trajectory_interpolates_and_differentiates(tmp_path):
+    path = tmp_path / "line.csv"
+    t = np.linspace(0.0, 4.0, 41)
+    path.write_text("t_s,x_m,y_m,z_m\n" + "".join(f"{v},{0.5 * v},0,2\n" for v in t))
+    traj = CsvTrajectory.from_file(str(path))
+    ref = traj.sample(1.25)
+    assert (ref.px, ref.py, ref.pz) == pytest.approx((0.625, 0.0, 2.0))
+    assert ref.vx == pytest.approx(0.5) and ref.ax == pytest.approx(0.0, abs=1e-9)
+    with pytest.raises(ValueError, match="t_s,x_m,y_m,z_m"):
+        path.write_text("time,x\n0,1\n")
+        CsvTrajectory.from_file(str(path))
+
+
+def test_recorder_writes_both_frames_and_the_reference(tmp_path):
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    rec = FlightRecorder(tmp_path)
+    rec.phase = "offboard"
+    rec.start_trajectory(10.0, load_trajectory("paper"), 20.0)
+    half = math.sqrt(0.5)
+    rec.on_message(mav.attitude_encode(12_000, 0.1, 0.2, 0.3, 0, 0, 0))
+    rec.on_message(mav.attitude_target_encode(12_000, 0, [half, 0.0, 0.0, half], 0, 0, 0, 0.5))  # yaw +90° NED
+    rec.on_message(mav.servo_output_raw_encode(12_000_000, 0, 1500, 1501, 1502, 1503, 0, 0, 0, 0))
+    rec.on_message(mav.local_position_ned_encode(9_000, 0.0, -2.0, -2.0, 0, 0, 0))  # before the trajectory
+    rec.on_message(mav.local_position_ned_encode(12_000, 1.0, -2.0, -3.0, 0.1, 0.2, 0.3))
+    rec.close()
+    cols = read_flight_csv(tmp_path)
+    assert list(cols["phase"]) == ["offboard", "trajectory"]
+    assert math.isnan(cols["ref_x_nwu_m"][0])
+    assert cols["traj_t_s"][1] == pytest.approx(2.0)
+    assert (cols["x_nwu_m"][1], cols["y_nwu_m"][1], cols["z_nwu_m"][1]) == (1.0, 2.0, 3.0)
+    ref = load_trajectory("paper").sample(2.0)
+    assert cols["ref_y_nwu_m"][1] == pytest.approx(ref.py) and cols["ref_y_ned_m"][1] == pytest.approx(-ref.py)
+    assert (cols["pitch_nwu_rad"][1], cols["yaw_nwu_rad"][1]) == pytest.approx((-0.2, -0.3))
+    assert cols["yaw_sp_ned_rad"][1] == pytest.approx(math.pi / 2) and cols["yaw_sp_nwu_rad"][1] == pytest.approx(-math.pi / 2)
+    assert cols["servo4_us"][1] == 1503
+
+
+def test_fly_against_nothing_fails_in_one_line(tmp_path):
+    port = _free_udp_port()
+    start = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "gcs_tools", "fly", "--connect", f"udpin:127.0.0.1:{port}",
+         "--heartbeat-timeout", "1", "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=30, cwd=REPO,
+    )
+    assert time.monotonic() - start < 10
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert lines == [f"gcs fly: no heartbeat from an autopilot on udpin:127.0.0.1:{port} within 1 s"], proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert not (tmp_path / "out").exists()  # nothing to record, nothing written
+
+
+def test_bad_trajectory_is_a_usage_error(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "gcs_tools", "fly", "--trajectory", "spiral"],
+                          capture_output=True, text=True, timeout=30, cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--trajectory" in proc.stderr
+
+
+def _synthetic_recording(out: Path, error_m: float) -> None:
+    """A recording of a flight that tracks the paper's trajectory with a constant 'error_m' north offset."""
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    traj = load_trajectory("paper")
+    rec = FlightRecorder(out)
+    rec.phase = "offboard"
+    rec.start_trajectory(30.0, traj, 20.0)
+    for i in range(0, 2101):  # 50 Hz from t = 29 s to 71 s
+        t_ms = 29_000 + 20 * i
+        r = traj.sample(t_ms * 1e-3 - 30.0)
+        rec.on_message(mav.attitude_encode(t_ms, 0.01, -0.02, 0.0, 0, 0, 0))
+        rec.on_message(mav.attitude_target_encode(t_ms, 0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5))
+        rec.on_message(mav.servo_output_raw_encode(t_ms * 1000, 0, 1490, 1490, 1490, 1490, 0, 0, 0, 0))
+        rec.on_message(mav.local_position_ned_encode(t_ms, r.px + error_m, -r.py, -r.pz, r.vx, -r.vy, -r.vz))
+    rec.close()
+
+
+def test_plot_and_report_of_a_recording(tmp_path):
+    import json
+
+    from fcu.figures import FIGURE_NAMES
+    from gcs_tools.cli import main
+
+    _synthetic_recording(tmp_path, error_m=0.01)
+    assert main(["plot", str(tmp_path)]) == 0
+    for name in FIGURE_NAMES:
+        assert (tmp_path / name).read_bytes().startswith(b"\x89PNG")
+    assert main(["report", str(tmp_path)]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["position_rmse_after_5s_m"] == pytest.approx(0.01, rel=1e-3)
+    assert metrics["time_into_0p05m_tube_s"] == 0.0
+    assert metrics["duration_s"] == pytest.approx(20.0)
+    assert metrics["attitude_rmse_after_5s_rad"] == pytest.approx(math.hypot(0.01, 0.02), rel=1e-3)
+    assert metrics["thrust_total_variation_N_per_s"] == 0.0  # constant rotor outputs
+    assert "SERVO_OUTPUT_RAW" in metrics["inputs_source"]
+
+
+def test_report_of_a_folder_without_a_flight(tmp_path):
+    from gcs_tools.cli import main
+
+    assert main(["report", str(tmp_path)]) == 1
