@@ -152,3 +152,45 @@ def test_report_of_a_folder_without_a_flight(tmp_path):
     from gcs_tools.cli import main
 
     assert main(["report", str(tmp_path)]) == 1
+
+
+def _free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_zenoh_record_of_a_live_peer_and_of_nobody(tmp_path):
+    import json
+
+    import zenoh
+
+    from gcs_tools.recording import ZenohRecorder, read_zenoh_samples
+
+    port = _free_tcp_port()
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(conf) as fcu_side:
+        token = fcu_side.liveliness().declare_token("fcu/7/alive")
+        rec = ZenohRecorder.open(f"tcp/127.0.0.1:{port}", 7, tmp_path, time.time)
+        try:
+            deadline = time.monotonic() + 5.0
+            i = 0
+            while rec.samples < 5 and time.monotonic() < deadline:
+                fcu_side.put("fcu/7/actuators", json.dumps({"t": 0.01 * i, "u_cmd": [16.7, 0.0, 0.001 * i, 0.0]}))
+                fcu_side.put("fcu/8/actuators", json.dumps({"t": 0.0}))  # another vehicle: not recorded
+                i += 1
+                time.sleep(0.02)
+                rec.drain()
+        finally:
+            rec.close()
+        token.undeclare()
+    samples = read_zenoh_samples(tmp_path, "/actuators")
+    assert len(samples) >= 5 and all(s["u_cmd"][0] == 16.7 for s in samples)
+    ts = [s["t"] for s in samples]
+    assert ts == sorted(ts)
+
+    with pytest.raises(ValueError, match="fcu/7/alive not seen"):
+        ZenohRecorder.open(f"tcp/127.0.0.1:{_free_tcp_port()}", 7, tmp_path, time.time, timeout_s=0.5)
