@@ -79,7 +79,8 @@ def test_truncated_frame_is_rejected_and_does_not_poison_the_next_datagram():
 
 def test_bad_crc_is_rejected_and_named_and_a_following_good_frame_still_found():
     peer = _peer()
-    bad = bytearray(peer.set_position_target_local_ned_encode(0, 1, 1, 1, 3576, 1, 2, -3, 0, 0, 0, 0, 0, 0, 0, 0).pack(peer))
+    setpoint = peer.set_position_target_local_ned_encode(0, 1, 1, 1, 3576, 1, 2, -3, 0, 0, 0, 0, 0, 0, 0, 0)
+    bad = bytearray(setpoint.pack(peer))
     bad[12] ^= 0x40
     good = peer.heartbeat_encode(6, 8, 0, 0, 0).pack(peer)
     parser = Parser()

@@ -1,0 +1,350 @@
+"""Outgoing MAVLink messages built from a :class:`Telemetry` snapshot of the vehicle.
+
+The core works in NWU world / FLU body; MAVLink wants NED / FRD, so every vector goes through
+``fcu.frames`` here and nowhere else.  ``time_boot_ms``/``time_usec`` are simulated time.  Builders
+never raise on a diverged state: NaN or huge values become the field's "unknown" value or are clamped
+into the integer field's range.
+
+Conventions a client may care about:
+* GLOBAL_POSITION_INT / GPS_RAW_INT: local NED -> lat/lon by an equirectangular (flat-earth) projection
+  about home with PX4's earth radius 6 371 000 m; exact to well under a millimetre per 100 m near home.
+* SERVO_OUTPUT_RAW: rotor i's thrust T_i in the core's rotor order -> PWM 1000 + 1000·T_i/T_max, clamped
+  to 1000..2000; ACTUATOR_OUTPUT_STATUS carries the same PWM values as floats (as PX4's outputs do).
+* An empty ``bytes`` from a builder means "nothing to send now" (POSITION_TARGET_LOCAL_NED without a target).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from fcu import frames
+from fcu.mavlink import px4
+from fcu.mavlink.codec import Encoder
+from fcu.reference import Reference
+
+Vec3 = tuple[float, float, float]
+_NAN = float("nan")
+_NAN3 = (_NAN, _NAN, _NAN)
+EARTH_RADIUS_M = 6371000.0  # PX4 CONSTANTS_RADIUS_OF_EARTH
+_UINT16_MAX = 0xFFFF
+_UINT32_MASK = 0xFFFFFFFF
+
+
+@dataclass(slots=True)
+class Telemetry:
+    """One snapshot of what the vehicle reports.  Core frames: world NWU, body FLU; SI units; time simulated."""
+
+    time_s: float
+    position_nwu: Vec3
+    velocity_nwu: Vec3
+    quaternion_nwu: tuple[float, float, float, float]  # (w, x, y, z), body FLU -> world NWU
+    body_rates_flu: Vec3  # p, q, r, rad/s
+    euler_nwu: Vec3  # ZYX roll, pitch, yaw, rad
+    mode: str  # a px4.MODES name
+    armed: bool
+    in_air: bool
+    failsafe: bool = False
+    attitude_target_nwu: Vec3 = _NAN3  # roll, pitch, yaw the attitude loop tracks; NaN = none
+    attitude_target_rates_flu: Vec3 = _NAN3
+    thrust_target: float = _NAN  # collective thrust, normalised 0..1
+    position_target: Reference | None = None  # NWU; None = no position controller engaged
+    rotor_thrusts_N: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    rotor_thrust_max_N: float = 8.5  # PWM scale; with unlimited rotors pass a nominal maximum
+    home_lat_deg: float = 47.397742
+    home_lon_deg: float = 8.545594
+    home_alt_m: float = 488.0
+    unix_time_s: float = 0.0  # wall clock, for SYSTEM_TIME only
+    load: float = 0.0  # fraction of the loop period used, SYS_STATUS.load
+
+
+Builder = Callable[[Encoder, Telemetry], bytes]
+
+
+# ------------------------------------------------------------------------- helpers
+
+def _int(value: float, lo: int, hi: int, unknown: int) -> int:
+    """``value`` rounded and clamped into [lo, hi]; ``unknown`` for NaN."""
+    if value != value:
+        return unknown
+    if value <= lo:
+        return lo
+    if value >= hi:
+        return hi
+    return int(round(value))
+
+
+def _boot_ms(t: Telemetry) -> int:
+    return _int(t.time_s * 1e3, 0, 1 << 62, 0) & _UINT32_MASK
+
+
+def _usec(t: Telemetry) -> int:
+    return _int(t.time_s * 1e6, 0, 1 << 62, 0)
+
+
+def _cdeg_heading(north: float, east: float) -> int:
+    """Heading (direction of (north, east)) in centidegrees 0..35999."""
+    return _int(math.degrees(math.atan2(east, north)) % 360.0 * 100.0, 0, 35999, _UINT16_MAX)
+
+
+def _latlon_e7(t: Telemetry) -> tuple[int, int]:
+    north, west = t.position_nwu[0], t.position_nwu[1]
+    lat = t.home_lat_deg + math.degrees(north / EARTH_RADIUS_M)
+    lon = t.home_lon_deg + math.degrees(-west / (EARTH_RADIUS_M * math.cos(math.radians(t.home_lat_deg))))
+    return _int(lat * 1e7, -900000000, 900000000, 0), _int(lon * 1e7, -1800000000, 1800000000, 0)
+
+
+def _pwm(thrust: float, thrust_max: float) -> int:
+    if not thrust_max > 0.0:
+        return 1000
+    return _int(1000.0 + 1000.0 * thrust / thrust_max, 1000, 2000, 1000)
+
+
+def landed_state(t: Telemetry) -> int:
+    """EXTENDED_SYS_STATE.landed_state as PX4 reports it: TAKEOFF/LANDING only while in the air."""
+    if not t.in_air:
+        return mavlink2.MAV_LANDED_STATE_ON_GROUND
+    if t.mode == "TAKEOFF":
+        return mavlink2.MAV_LANDED_STATE_TAKEOFF
+    if t.mode == "LAND":
+        return mavlink2.MAV_LANDED_STATE_LANDING
+    return mavlink2.MAV_LANDED_STATE_IN_AIR
+
+
+_SENSORS = (
+    mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink2.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink2.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mavlink2.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink2.MAV_SYS_STATUS_AHRS
+    | mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+)
+"""Present, enabled and healthy: a simulated vehicle's sensors never fail, so MAVSDK's health is all OK."""
+
+_PT_BITS = (  # POSITION_TARGET_TYPEMASK ignore bits, in Reference field order (NED values)
+    mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE,
+    mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE,
+    mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+    mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE,
+    mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE, mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE,
+    mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+)
+
+
+# ------------------------------------------------------------------------- streamed messages
+
+def attitude(enc: Encoder, t: Telemetry) -> bytes:
+    roll, pitch, yaw = frames.flip_euler(*t.euler_nwu)
+    p, q, r = frames.flu_to_frd(*t.body_rates_flu)
+    return enc.encode(mavlink2.MAVLink_attitude_message(_boot_ms(t), roll, pitch, yaw, p, q, r))
+
+
+def attitude_quaternion(enc: Encoder, t: Telemetry) -> bytes:
+    w, x, y, z = frames.flip_quaternion(*t.quaternion_nwu)
+    p, q, r = frames.flu_to_frd(*t.body_rates_flu)
+    return enc.encode(mavlink2.MAVLink_attitude_quaternion_message(_boot_ms(t), w, x, y, z, p, q, r, (0.0,) * 4))
+
+
+def local_position_ned(enc: Encoder, t: Telemetry) -> bytes:
+    x, y, z = frames.nwu_to_ned(*t.position_nwu)
+    vx, vy, vz = frames.nwu_to_ned(*t.velocity_nwu)
+    return enc.encode(mavlink2.MAVLink_local_position_ned_message(_boot_ms(t), x, y, z, vx, vy, vz))
+
+
+def attitude_target(enc: Encoder, t: Telemetry) -> bytes:
+    mask = 0
+    roll, pitch, yaw = t.attitude_target_nwu
+    if roll != roll or pitch != pitch or yaw != yaw:
+        mask |= mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+        quat = [_NAN] * 4
+    else:
+        quat = list(frames.flip_quaternion(*frames.euler_to_quaternion(roll, pitch, yaw)))
+    p, q, r = frames.flu_to_frd(*t.attitude_target_rates_flu)
+    for value, bit in ((p, mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE),
+                       (q, mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE),
+                       (r, mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE),
+                       (t.thrust_target, mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)):
+        if value != value:
+            mask |= bit
+    return enc.encode(mavlink2.MAVLink_attitude_target_message(_boot_ms(t), mask, quat, p, q, r, t.thrust_target))
+
+
+def position_target_local_ned(enc: Encoder, t: Telemetry) -> bytes:
+    ref = t.position_target
+    if ref is None:
+        return b""
+    x, y, z = frames.nwu_to_ned(ref.px, ref.py, ref.pz)
+    vx, vy, vz = frames.nwu_to_ned(ref.vx, ref.vy, ref.vz)
+    ax, ay, az = frames.nwu_to_ned(ref.ax, ref.ay, ref.az)
+    yaw = frames.wrap_pi(-ref.yaw) if ref.yaw == ref.yaw else _NAN
+    values = (x, y, z, vx, vy, vz, ax, ay, az, yaw, -ref.yaw_rate)
+    mask = 0
+    for value, bit in zip(values, _PT_BITS):
+        if value != value:
+            mask |= bit
+    return enc.encode(mavlink2.MAVLink_position_target_local_ned_message(
+        _boot_ms(t), mavlink2.MAV_FRAME_LOCAL_NED, mask, *values))
+
+
+def global_position_int(enc: Encoder, t: Telemetry) -> bytes:
+    lat, lon = _latlon_e7(t)
+    up = t.position_nwu[2]
+    vn, ve, vd = frames.nwu_to_ned(*t.velocity_nwu)
+    yaw_ned = -t.euler_nwu[2]
+    return enc.encode(mavlink2.MAVLink_global_position_int_message(
+        _boot_ms(t), lat, lon,
+        _int((t.home_alt_m + up) * 1e3, -(1 << 31), (1 << 31) - 1, 0),
+        _int(up * 1e3, -(1 << 31), (1 << 31) - 1, 0),
+        _int(vn * 100.0, -32768, 32767, 0), _int(ve * 100.0, -32768, 32767, 0), _int(vd * 100.0, -32768, 32767, 0),
+        _cdeg_heading(math.cos(yaw_ned), math.sin(yaw_ned)),
+    ))
+
+
+def gps_raw_int(enc: Encoder, t: Telemetry) -> bytes:
+    lat, lon = _latlon_e7(t)
+    vn, ve, _ = frames.nwu_to_ned(*t.velocity_nwu)
+    speed = math.hypot(vn, ve)
+    cog = _cdeg_heading(vn, ve) if speed > 0.1 else _UINT16_MAX
+    alt_mm = _int((t.home_alt_m + t.position_nwu[2]) * 1e3, -(1 << 31), (1 << 31) - 1, 0)
+    return enc.encode(mavlink2.MAVLink_gps_raw_int_message(
+        _usec(t), mavlink2.GPS_FIX_TYPE_3D_FIX, lat, lon, alt_mm,
+        100, 100,  # HDOP, VDOP 1.0
+        _int(speed * 100.0, 0, _UINT16_MAX - 1, _UINT16_MAX), cog, 12,
+        alt_mm, 300, 500, 200, 0, 0,  # alt_ellipsoid, h/v/vel accuracy (mm, mm, mm/s), hdg_acc, yaw unknown
+    ))
+
+
+def home_position(enc: Encoder, t: Telemetry) -> bytes:
+    lat = _int(t.home_lat_deg * 1e7, -900000000, 900000000, 0)
+    lon = _int(t.home_lon_deg * 1e7, -1800000000, 1800000000, 0)
+    alt = _int(t.home_alt_m * 1e3, -(1 << 31), (1 << 31) - 1, 0)
+    return enc.encode(mavlink2.MAVLink_home_position_message(
+        lat, lon, alt, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _usec(t)))
+
+
+def sys_status(enc: Encoder, t: Telemetry) -> bytes:
+    return enc.encode(mavlink2.MAVLink_sys_status_message(
+        _SENSORS, _SENSORS, _SENSORS, _int(t.load * 1000.0, 0, 1000, 0),
+        _UINT16_MAX, -1, -1,  # no battery: voltage, current, remaining unknown (as PX4 without one)
+        0, 0, 0, 0, 0, 0,
+    ))
+
+
+def extended_sys_state(enc: Encoder, t: Telemetry) -> bytes:
+    return enc.encode(mavlink2.MAVLink_extended_sys_state_message(mavlink2.MAV_VTOL_STATE_MC, landed_state(t)))
+
+
+def servo_output_raw(enc: Encoder, t: Telemetry) -> bytes:
+    pwm = [_pwm(thrust, t.rotor_thrust_max_N) for thrust in t.rotor_thrusts_N[:16]]
+    pwm += [0] * (16 - len(pwm))
+    return enc.encode(mavlink2.MAVLink_servo_output_raw_message(_usec(t) & _UINT32_MASK, 0, *pwm))
+
+
+def actuator_output_status(enc: Encoder, t: Telemetry) -> bytes:
+    outputs = [float(_pwm(thrust, t.rotor_thrust_max_N)) for thrust in t.rotor_thrusts_N[:32]]
+    count = len(outputs)
+    return enc.encode(mavlink2.MAVLink_actuator_output_status_message(_usec(t), count, outputs + [0.0] * (32 - count)))
+
+
+def system_time(enc: Encoder, t: Telemetry) -> bytes:
+    unix_us = _int(t.unix_time_s * 1e6, 0, 1 << 63, 0)
+    return enc.encode(mavlink2.MAVLink_system_time_message(unix_us, _boot_ms(t)))
+
+
+def make_builders(personality: ModuleType) -> dict[str, Builder]:
+    """Every message the daemon can stream or send on request (MAV_CMD_REQUEST_MESSAGE), by name."""
+
+    def heartbeat(enc: Encoder, t: Telemetry) -> bytes:
+        return enc.encode(mavlink2.MAVLink_heartbeat_message(
+            personality.VEHICLE_TYPE, personality.AUTOPILOT, personality.base_mode(t.mode, t.armed),
+            personality.custom_mode(t.mode), personality.system_status(t.armed, t.failsafe), 3))
+
+    def autopilot_version(enc: Encoder, t: Telemetry) -> bytes:
+        uid = 0x4643_5500_0000_0000 | enc.sysid  # "FCU" + sysid: stable per instance
+        return enc.encode(mavlink2.MAVLink_autopilot_version_message(
+            personality.CAPABILITIES, personality.FLIGHT_SW_VERSION, 0, 0, 0,
+            [0] * 8, [0] * 8, [0] * 8, 0, 0, uid, [0] * 18))
+
+    return {
+        "HEARTBEAT": heartbeat,
+        "ATTITUDE": attitude,
+        "ATTITUDE_QUATERNION": attitude_quaternion,
+        "LOCAL_POSITION_NED": local_position_ned,
+        "ATTITUDE_TARGET": attitude_target,
+        "POSITION_TARGET_LOCAL_NED": position_target_local_ned,
+        "GLOBAL_POSITION_INT": global_position_int,
+        "GPS_RAW_INT": gps_raw_int,
+        "HOME_POSITION": home_position,
+        "SYS_STATUS": sys_status,
+        "EXTENDED_SYS_STATE": extended_sys_state,
+        "SERVO_OUTPUT_RAW": servo_output_raw,
+        "ACTUATOR_OUTPUT_STATUS": actuator_output_status,
+        "SYSTEM_TIME": system_time,
+        "AUTOPILOT_VERSION": autopilot_version,
+    }
+
+
+BUILDERS: dict[str, Builder] = make_builders(px4)
+
+
+# ------------------------------------------------------------------------- replies and events
+
+STATUSTEXT_LEN = 50
+STATUSTEXT_MAX_CHUNKS = 4  # longer texts are cut: a flood of rejections must not become a flood of chunks
+
+
+def statustext(enc: Encoder, severity: int, text: str) -> list[bytes]:
+    """STATUSTEXT frames for ``text``: one if it fits in 50 characters, else MAVLink 2 chunks sharing an id."""
+    raw = text.encode("ascii", "replace")
+    limit = STATUSTEXT_LEN * STATUSTEXT_MAX_CHUNKS
+    if len(raw) > limit:
+        raw = raw[: limit - 3] + b"..."
+    if len(raw) <= STATUSTEXT_LEN:
+        return [enc.encode(mavlink2.MAVLink_statustext_message(severity, raw, 0, 0))]
+    chunks = [raw[i : i + STATUSTEXT_LEN] for i in range(0, len(raw), STATUSTEXT_LEN)]
+    if len(chunks[-1]) == STATUSTEXT_LEN and len(chunks) < STATUSTEXT_MAX_CHUNKS:
+        chunks.append(b"")  # a receiver knows the text ended at a chunk shorter than 50
+    text_id = enc.next_statustext_id()
+    return [enc.encode(mavlink2.MAVLink_statustext_message(severity, chunk, text_id, seq))
+            for seq, chunk in enumerate(chunks)]
+
+
+def command_ack(enc: Encoder, command: int, result: int, target_system: int, target_component: int,
+                progress: int = 0, result_param2: int = 0) -> bytes:
+    return enc.encode(mavlink2.MAVLink_command_ack_message(
+        command & 0xFFFF, result, progress, result_param2, target_system, target_component))
+
+
+def message_interval(enc: Encoder, message_id: int, interval_us: int) -> bytes:
+    return enc.encode(mavlink2.MAVLink_message_interval_message(
+        message_id & 0xFFFF, max(-(1 << 31), min(interval_us, (1 << 31) - 1))))
+
+
+def timesync_reply(enc: Encoder, request_ts1: int, now_ns: int) -> bytes:
+    """Answer a TIMESYNC request (tc1 == 0): tc1 = our (simulated) time in ns, ts1 mirrored."""
+    return enc.encode(mavlink2.MAVLink_timesync_message(now_ns, request_ts1))
+
+
+def ping_reply(enc: Encoder, request_time_usec: int, seq: int, target_system: int, target_component: int) -> bytes:
+    """Answer a PING request (target 0/0): time and seq mirrored, addressed to the requester."""
+    return enc.encode(mavlink2.MAVLink_ping_message(request_time_usec, seq, target_system, target_component))
+
+
+def mission_count(enc: Encoder, target_system: int, target_component: int, mission_type: int) -> bytes:
+    """The answer to MISSION_REQUEST_LIST: an empty plan of the requested type."""
+    return enc.encode(mavlink2.MAVLink_mission_count_message(target_system, target_component, 0, mission_type))
+
+
+def mission_ack(enc: Encoder, target_system: int, target_component: int, result: int, mission_type: int) -> bytes:
+    return enc.encode(mavlink2.MAVLink_mission_ack_message(target_system, target_component, result, mission_type))

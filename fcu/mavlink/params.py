@@ -1,0 +1,195 @@
+"""The PARAM microservice: a table of named parameters and the LIST / READ / SET protocol over it.
+
+Personality-neutral: how a value sits in PARAM_VALUE's float field comes from an ``encoding`` (the
+personality module, e.g. ``fcu.mavlink.px4``: bytewise ints).  Which parameters exist is the daemon's
+business (``fcu.mavlink.px4.param_table`` maps PX4-style names to Config keys).
+
+Replies are pymavlink message objects for the daemon to encode.  PARAM_VALUE goes to the whole link
+(the spec broadcasts it so every GCS stays in step); PARAM_ERROR is addressed to the requester.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from typing import Any, Callable, Literal, NamedTuple, Protocol
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+MAX_NAME_LEN = 16  # PARAM_VALUE.param_id is char[16], not necessarily NUL-terminated
+
+
+class ParamEncoding(Protocol):
+    def encode_param_value(self, kind: str, value: float | int) -> tuple[float, int]: ...
+
+    def decode_param_value(self, kind: str, wire_value: float, wire_type: int) -> tuple[float | int | None, str]: ...
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter.  ``config_key`` is the dotted Config path it stands for ("" = none).
+
+    ``choices`` makes an int32 parameter an enumeration of config strings (value i <-> choices[i]).
+    ``off_value`` is a float parameter's stand-in for a config null (e.g. -1 = "follow the input delay");
+    it is accepted besides [min, max].
+    """
+
+    name: str
+    kind: Literal["float", "int32"]
+    default: float | int
+    min: float
+    max: float
+    description: str = ""
+    config_key: str = ""
+    choices: tuple[str, ...] = ()
+    off_value: float | None = None
+
+    def __post_init__(self) -> None:
+        assert 0 < len(self.name) <= MAX_NAME_LEN and self.name.isascii(), f"bad parameter name {self.name!r}"
+        assert self.kind in ("float", "int32"), f"{self.name}: kind must be float or int32"
+        assert not self.choices or (self.kind == "int32" and self.min == 0 and self.max == len(self.choices) - 1)
+
+    def check(self, value: float | int) -> str:
+        """'' if ``value`` is acceptable, else the reason."""
+        if not math.isfinite(value):
+            return f"{self.name}: value must be finite, got {value}"
+        if self.kind == "int32" and value != int(value):
+            return f"{self.name}: expected an integer, got {value}"
+        if self.off_value is not None and value == self.off_value:
+            return ""
+        if not self.min <= value <= self.max:
+            return f"{self.name}: {_show(value)} out of range [{_show(self.min)}, {_show(self.max)}]"
+        return ""
+
+    def to_config(self, value: float | int) -> Any:
+        """The Config value this parameter value stands for."""
+        if self.choices:
+            return self.choices[int(value)]
+        if self.off_value is not None and value == self.off_value:
+            return None
+        return int(value) if self.kind == "int32" else float(value)
+
+    def from_config(self, config_value: Any) -> float | int:
+        """The parameter value for a Config value."""
+        if self.choices:
+            return self.choices.index(config_value)
+        if config_value is None:
+            assert self.off_value is not None, f"{self.name}: config value is null but there is no off_value"
+            return self.off_value
+        return int(config_value) if self.kind == "int32" else float(config_value)
+
+
+class ParamReply(NamedTuple):
+    """What :meth:`ParamTable.handle` wants sent, and the reason a PARAM_SET was refused ("" if it was not)."""
+
+    messages: list[mavlink2.MAVLink_message]
+    reason: str = ""
+
+
+OnChange = Callable[[Param, "float | int"], str]
+"""Called before a new value is committed; returns '' to accept, or the reason to refuse it."""
+
+
+class ParamTable:
+    def __init__(self, params: list[Param], on_change: OnChange, encoding: ParamEncoding) -> None:
+        names = [p.name for p in params]
+        assert len(set(names)) == len(names), "duplicate parameter names"
+        self._params = list(params)
+        self._index = {p.name: i for i, p in enumerate(params)}
+        self._values: list[float | int] = [p.default for p in params]
+        self._on_change = on_change
+        self._encoding = encoding
+
+    def __len__(self) -> int:
+        return len(self._params)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._index
+
+    def param(self, name: str) -> Param:
+        return self._params[self._index[name]]
+
+    def value(self, name: str) -> float | int:
+        return self._values[self._index[name]]
+
+    def set(self, name: str, value: float | int) -> tuple[bool, str]:
+        """Range-check, ask ``on_change``, then commit; (True, '') or (False, reason)."""
+        if name not in self._index:
+            return False, f"unknown parameter {name!r}"
+        i = self._index[name]
+        param = self._params[i]
+        reason = param.check(value)
+        if reason:
+            return False, reason
+        value = int(value) if param.kind == "int32" else _nearest_short_float(value)
+        reason = self._on_change(param, value)
+        if reason:
+            return False, f"{name}: {reason}"
+        self._values[i] = value
+        return True, ""
+
+    def handle(self, msg: mavlink2.MAVLink_message) -> ParamReply:
+        """PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET -> the replies; other messages -> nothing.
+        Target filtering (sysid, compid) is the caller's."""
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_LIST":
+            return ParamReply([self._value_message(i) for i in range(len(self._params))])
+        if kind == "PARAM_REQUEST_READ":
+            return self._read(msg)
+        if kind == "PARAM_SET":
+            return self._set(msg)
+        return ParamReply([])
+
+    def _read(self, msg: Any) -> ParamReply:
+        if msg.param_index >= 0:
+            if msg.param_index < len(self._params):
+                return ParamReply([self._value_message(msg.param_index)])
+            return ParamReply([self._error(msg, "", msg.param_index)])
+        name = msg.param_id
+        if name in self._index:
+            return ParamReply([self._value_message(self._index[name])])
+        return ParamReply([self._error(msg, name, -1)])
+
+    def _set(self, msg: Any) -> ParamReply:
+        name = msg.param_id
+        if name not in self._index:
+            return ParamReply([self._error(msg, name, -1)], f"PARAM_SET: unknown parameter {name!r}")
+        i = self._index[name]
+        value, reason = self._encoding.decode_param_value(self._params[i].kind, msg.param_value, msg.param_type)
+        if value is not None:
+            _, reason = self.set(name, value)
+        else:
+            reason = f"{name}: {reason}"
+        # Echo in every case: the new value, or the unchanged one so the client sees the refusal.
+        return ParamReply([self._value_message(i)], f"PARAM_SET {reason}" if reason else "")
+
+    def _value_message(self, i: int) -> mavlink2.MAVLink_message:
+        param = self._params[i]
+        wire_value, wire_type = self._encoding.encode_param_value(param.kind, self._values[i])
+        return mavlink2.MAVLink_param_value_message(param.name.encode(), wire_value, wire_type, len(self._params), i)
+
+    @staticmethod
+    def _error(msg: Any, name: str, index: int) -> mavlink2.MAVLink_message:
+        # What current PX4 answers for an unknown name or index (older PX4 stayed silent).
+        return mavlink2.MAVLink_param_error_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), name.encode()[:MAX_NAME_LEN], index,
+            mavlink2.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+        )
+
+
+_F32 = struct.Struct("<f")
+
+
+def _nearest_short_float(value: float) -> float:
+    """The shortest decimal that rounds to the same float32 (0.1, not 0.10000000149 after the wire)."""
+    target = _F32.pack(value)
+    for digits in range(6, 10):
+        candidate = float(f"{value:.{digits}g}")
+        if _F32.pack(candidate) == target:
+            return candidate
+    return float(value)
+
+
+def _show(value: float) -> str:
+    return f"{value:g}"

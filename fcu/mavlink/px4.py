@@ -1,0 +1,290 @@
+"""The px4 personality: everything about the wire that is PX4-specific, in one place.
+
+Mode encoding (``custom_mode`` = main << 16 | sub << 24, ``src/modules/commander/px4_custom_mode.h``),
+HEARTBEAT base_mode and system_status (``streams/HEARTBEAT.hpp``, ``get_mavlink_navigation_mode``),
+DO_SET_MODE decoding (``Commander.cpp``), AUTOPILOT_VERSION capabilities (``mavlink_main.cpp``), bytewise
+parameter encoding (``mavlink_parameters.cpp``), the SITL ports (``px4-rc.mavlink``) and the default
+stream rates (``configure_streams_to_default``).  An ardupilot personality is a sibling module with the
+same names.  Modes are named by strings: POSCTL, OFFBOARD, HOLD (AUTO.LOITER), TAKEOFF, LAND, RTL, MISSION.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+from typing import TYPE_CHECKING, Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from fcu.mavlink.params import Param
+
+if TYPE_CHECKING:
+    from fcu.config import Config
+
+AUTOPILOT = mavlink2.MAV_AUTOPILOT_PX4
+VEHICLE_TYPE = mavlink2.MAV_TYPE_QUADROTOR
+COMPID = mavlink2.MAV_COMP_ID_AUTOPILOT1
+FORCE_MAGIC = 21196  # ARM_DISARM param2 that forces arming/disarming (Commander.cpp)
+
+# ------------------------------------------------------------------------- modes
+
+MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD, MAIN_STABILIZED = 1, 2, 3, 4, 5, 6, 7
+SUB_AUTO_READY, SUB_AUTO_TAKEOFF, SUB_AUTO_LOITER, SUB_AUTO_MISSION, SUB_AUTO_RTL, SUB_AUTO_LAND = 1, 2, 3, 4, 5, 6
+
+MODES: dict[str, tuple[int, int]] = {
+    "POSCTL": (MAIN_POSCTL, 0),
+    "OFFBOARD": (MAIN_OFFBOARD, 0),
+    "HOLD": (MAIN_AUTO, SUB_AUTO_LOITER),
+    "TAKEOFF": (MAIN_AUTO, SUB_AUTO_TAKEOFF),
+    "LAND": (MAIN_AUTO, SUB_AUTO_LAND),
+    "RTL": (MAIN_AUTO, SUB_AUTO_RTL),
+    "MISSION": (MAIN_AUTO, SUB_AUTO_MISSION),
+}
+_MODE_BY_MAIN_SUB = {main_sub: name for name, main_sub in MODES.items()}
+
+_FLAG_CUSTOM = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+_FLAG_ARMED = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+_FLAG_AUTO = mavlink2.MAV_MODE_FLAG_AUTO_ENABLED
+_FLAG_GUIDED = mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
+_FLAG_STABILIZE = mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
+_FLAG_MANUAL = mavlink2.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+_AUTO_FLAGS = _FLAG_AUTO | _FLAG_STABILIZE | _FLAG_GUIDED
+# What get_mavlink_navigation_mode adds per mode (POSCTL is a manual-input mode in PX4).
+_MODE_FLAGS = {name: _AUTO_FLAGS for name in MODES}
+_MODE_FLAGS["POSCTL"] = _FLAG_MANUAL | _FLAG_STABILIZE | _FLAG_GUIDED
+
+
+def custom_mode(mode: str) -> int:
+    """HEARTBEAT custom_mode for a mode name: main << 16 | sub << 24 (OFFBOARD = 0x60000)."""
+    main, sub = MODES[mode]
+    return main << 16 | sub << 24
+
+
+def split_custom_mode(custom: int) -> tuple[int, int]:
+    """(main, sub) of a PX4 custom_mode (SET_MODE message, HEARTBEAT)."""
+    return (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+
+
+def mode_from_custom_mode(custom: int) -> str | None:
+    """The mode name a HEARTBEAT custom_mode encodes, None if it is not one of ours."""
+    return _MODE_BY_MAIN_SUB.get(split_custom_mode(custom))
+
+
+def _as_uint8(value: Any) -> int | None:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    if not math.isfinite(number) or not 0.0 <= number < 256.0:
+        return None
+    return int(number)  # PX4 casts the float params with (uint8_t), i.e. truncates
+
+
+def mode_from_set_mode(base_mode: Any, main: Any, sub: Any) -> str | None:
+    """The mode requested by DO_SET_MODE (param1..3) or SET_MODE (base_mode, split_custom_mode), as
+    Commander.cpp decodes it; None when it is not a mode this emulator has (or the values are garbage).
+
+    With CUSTOM_MODE_ENABLED: main/sub as PX4 (AUTO without a sub mode means MISSION, POSCTL ignores its
+    sub mode).  Without it, base_mode alone: AUTO -> MISSION, MANUAL_INPUT + GUIDED -> POSCTL.  The
+    SAFETY_ARMED bit is ignored: a mode change never arms or disarms.
+    """
+    base, main_mode, sub_mode = _as_uint8(base_mode), _as_uint8(main), _as_uint8(sub)
+    if base is None:
+        return None
+    if not base & _FLAG_CUSTOM:
+        if base & _FLAG_AUTO:
+            return "MISSION"
+        if base & _FLAG_MANUAL and base & _FLAG_GUIDED:
+            return "POSCTL"
+        return None
+    if main_mode is None:
+        return None
+    if main_mode == MAIN_POSCTL:
+        return "POSCTL"
+    if main_mode == MAIN_OFFBOARD:
+        return "OFFBOARD"
+    if main_mode == MAIN_AUTO:
+        if sub_mode is None:
+            return None
+        return "MISSION" if sub_mode == 0 else _MODE_BY_MAIN_SUB.get((MAIN_AUTO, sub_mode))
+    return None
+
+
+def base_mode(mode: str, armed: bool) -> int:
+    """HEARTBEAT base_mode: CUSTOM_MODE_ENABLED, the mode's flags as PX4 sets them, SAFETY_ARMED if armed."""
+    return _FLAG_CUSTOM | _MODE_FLAGS[mode] | (_FLAG_ARMED if armed else 0)
+
+
+def system_status(armed: bool, failsafe: bool) -> int:
+    """HEARTBEAT system_status: STANDBY disarmed, ACTIVE armed, CRITICAL armed in a failsafe."""
+    if not armed:
+        return mavlink2.MAV_STATE_STANDBY
+    return mavlink2.MAV_STATE_CRITICAL if failsafe else mavlink2.MAV_STATE_ACTIVE
+
+
+def is_addressed_to(target_system: int, target_component: int, sysid: int, compid: int = COMPID) -> bool:
+    """PX4's evaluate_target_ok for commands and PARAM_*: target_system ours, target_component ours or 0."""
+    return target_system == sysid and target_component in (compid, mavlink2.MAV_COMP_ID_ALL)
+
+
+# ------------------------------------------------------------------------- AUTOPILOT_VERSION
+
+CAPABILITIES = (
+    mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
+"""PX4's set (send_autopilot_capabilities) minus what we do not implement: FTP, SET_ATTITUDE_TARGET,
+SET_ACTUATOR_TARGET, MISSION_FENCE, MISSION_RALLY (so QGC does not ask for fence and rally plans)."""
+
+FLIGHT_SW_VERSION = 1 << 24 | 15 << 16 | 0 << 8 | mavlink2.FIRMWARE_VERSION_TYPE_OFFICIAL
+"""PX4 v1.15.0 official (major << 24 | minor << 16 | patch << 8 | type): clients take their PX4 code paths."""
+
+# ------------------------------------------------------------------------- parameters
+
+PARAM_TYPE_FLOAT = mavlink2.MAV_PARAM_TYPE_REAL32
+PARAM_TYPE_INT32 = mavlink2.MAV_PARAM_TYPE_INT32
+_F32 = struct.Struct("<f")
+_I32 = struct.Struct("<i")
+
+
+def encode_param_value(kind: str, value: float | int) -> tuple[float, int]:
+    """(PARAM_VALUE.param_value, param_type).  PX4 is bytewise: an int32's bit pattern sits in the float."""
+    if kind == "int32":
+        return _F32.unpack(_I32.pack(int(value)))[0], PARAM_TYPE_INT32
+    return float(value), PARAM_TYPE_FLOAT
+
+
+def decode_param_value(kind: str, wire_value: float, wire_type: int) -> tuple[float | int | None, str]:
+    """The value a PARAM_SET carries for a parameter of ``kind``, or (None, reason).
+
+    An int32 parameter takes MAV_PARAM_TYPE_INT32 (bytewise, as PX4, MAVSDK and MAVProxy send it) and
+    also REAL32 with an integral value, because pymavlink's ``param_set_send`` sends REAL32 by default.
+    A float parameter takes REAL32 only (PX4 refuses a type mismatch).
+    """
+    if kind == "int32":
+        if wire_type == PARAM_TYPE_INT32:
+            return _I32.unpack(_F32.pack(wire_value))[0], ""
+        if wire_type == PARAM_TYPE_FLOAT:
+            if not math.isfinite(wire_value) or wire_value != int(wire_value):
+                return None, f"expected an integer, got {wire_value!r}"
+            return int(wire_value), ""
+        return None, f"type {wire_type} does not match INT32"
+    if wire_type != PARAM_TYPE_FLOAT:
+        return None, f"type {wire_type} does not match REAL32"
+    return wire_value, ""
+
+
+# (name, kind, config key, min, max, description); ranges are at least as strict as fcu.config.
+_PARAMS: tuple[tuple[str, str, str, float, float, str], ...] = (
+    ("CTL_TYPE", "int32", "controller.type", 0, 1, "controller: 0 iftsmc, 1 smc"),
+    *(
+        (f"IFT_{loop[0].upper()}_{gain.upper()}", "float", f"controller.iftsmc.{loop}.{gain}", lo, hi,
+         f"IFTSMC {loop} loop {gain}")
+        for loop in ("position", "attitude")
+        for gain, lo, hi in (("alpha", 0.01, 0.99), ("k1", 0, 1000), ("k2", 0, 1000), ("k3", 0, 1000), ("k4", 0, 1000))
+    ),
+    *(
+        (f"SMC_{loop[0].upper()}_{gain.upper()}", "float", f"controller.smc.{loop}.{gain}", 0, 1000,
+         f"SMC {loop} loop {gain}")
+        for loop in ("position", "attitude")
+        for gain in ("c1", "c2", "c3")
+    ),
+    ("CTL_CF_WN", "float", "controller.command_filter.natural_frequency_rad_s", 1, 1000,
+     "command filter natural frequency, rad/s"),
+    ("CTL_CF_ZETA", "float", "controller.command_filter.damping", 0.1, 10, "command filter damping"),
+    ("CTL_GUARD_ACC", "float", "controller.thrust_guard_min_accel_m_s2", 0.01, 20,
+     "thrust guard: least u_pz + g, m/s^2"),
+    ("MPC_TILTMAX_AIR", "float", "controller.tilt_limit_deg", 1, 89, "tilt limit, deg; 0 = off"),
+    ("DLY_INPUT_S", "float", "delay.input_delay_s", 0, 1, "input delay tau on U, s"),
+    ("DLY_LINK_S", "float", "mavlink.transport_delay_s", 0, 2,
+     "link transport delay each way, s (sim); -1 = DLY_INPUT_S"),
+    ("DLY_LINK_JIT_S", "float", "mavlink.jitter_s", 0, 1, "link delay jitter, uniform [0, j] s"),
+    ("DLY_LINK_LOSS", "float", "mavlink.loss", 0, 0.99, "link loss probability each way"),
+    ("MPC_XY_VEL_MAX", "float", "limits.xy_vel_max_m_s", 0.1, 30, "horizontal velocity limit, m/s"),
+    ("MPC_Z_VEL_MAX_UP", "float", "limits.z_vel_max_up_m_s", 0.1, 10, "ascent velocity limit, m/s"),
+    ("MPC_Z_VEL_MAX_DN", "float", "limits.z_vel_max_down_m_s", 0.1, 10, "descent velocity limit, m/s"),
+    ("MPC_ACC_HOR_MAX", "float", "limits.xy_acc_max_m_s2", 0.1, 20, "horizontal acceleration limit, m/s^2"),
+    ("MPC_ACC_UP_MAX", "float", "limits.z_acc_max_m_s2", 0.1, 20, "vertical acceleration limit, m/s^2"),
+    ("MPC_JERK_MAX", "float", "limits.jerk_max_m_s3", 0.1, 100, "jerk limit, m/s^3"),
+    ("MPC_LAND_SPEED", "float", "limits.land_speed_m_s", 0.1, 5, "landing descent speed, m/s"),
+    ("GF_MAX_HOR_DIST", "float", "limits.fence_radius_m", 1, 10000, "fence: horizontal distance from home, m"),
+    ("GF_MAX_VER_DIST", "float", "limits.fence_alt_max_m", 1, 10000, "fence: altitude above home, m"),
+    ("COM_OF_LOSS_T", "float", "failsafe.offboard_loss_timeout_s", 0.1, 60, "offboard loss timeout, s (wall)"),
+    ("COM_FAIL_ACT_T", "float", "failsafe.offboard_loss_land_delay_s", 0.1, 600,
+     "hold after offboard loss, then land, s (wall)"),
+    ("COM_DISARM_PRFLT", "float", "failsafe.auto_disarm_s", 0.1, 600, "auto-disarm armed on the ground, s (sim)"),
+    ("COM_DISARM_LAND", "float", "failsafe.land_disarm_s", 0.1, 600, "disarm after touchdown, s (sim)"),
+    ("MIS_TAKEOFF_ALT", "float", "failsafe.takeoff_alt_m", 0.5, 100, "takeoff altitude above home, m"),
+)
+_CHOICES = {"controller.type": ("iftsmc", "smc")}
+_OFF_VALUES = {"controller.tilt_limit_deg": 0.0, "mavlink.transport_delay_s": -1.0}
+
+
+def px4_param_table(cfg: Config) -> list[Param]:
+    """The parameters of ``fcu run``, PX4 names where PX4 has one, defaults read from ``cfg``.
+    Setting one becomes ``fcu.config.with_override(cfg, param.config_key, param.to_config(value))``."""
+    params = []
+    for name, kind, key, lo, hi, text in _PARAMS:
+        param = Param(name, kind, 0, lo, hi, text, key, _CHOICES.get(key, ()), _OFF_VALUES.get(key))
+        value: Any = cfg
+        for part in key.split("."):
+            value = getattr(value, part)
+        params.append(dataclasses.replace(param, default=param.from_config(value)))
+    return params
+
+
+# ------------------------------------------------------------------------- links
+
+def default_gcs_link(instance: int) -> tuple[int, tuple[str, int]]:
+    """(local port, remote address) of the GCS link of SITL instance i: 18570+i -> 127.0.0.1:14550."""
+    return 18570 + instance, ("127.0.0.1", 14550)
+
+
+def default_api_link(instance: int) -> tuple[int, tuple[str, int]]:
+    """(local port, remote address) of the API/offboard link: 14580+i -> 127.0.0.1:14540+i."""
+    return 14580 + instance, ("127.0.0.1", 14540 + instance)
+
+
+def sysid_for_instance(instance: int) -> int:
+    return 1 + instance
+
+
+# Default stream rates (Hz) per link; mavlink_anchors.md §5.  The GCS link is PX4's "normal" mode with the
+# SITL overrides (px4-rc.mavlink: 50 Hz attitude, position, targets, servo outputs); the API link is
+# "onboard" mode.  GPS_RAW_INT is "unlimited" (every GPS update) in onboard mode; SITL GPS runs at 10 Hz.
+GCS_STREAM_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 50.0,
+    "ATTITUDE_QUATERNION": 50.0,
+    "LOCAL_POSITION_NED": 50.0,
+    "GLOBAL_POSITION_INT": 50.0,
+    "POSITION_TARGET_LOCAL_NED": 50.0,
+    "ATTITUDE_TARGET": 50.0,
+    "SERVO_OUTPUT_RAW": 50.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "GPS_RAW_INT": 1.0,
+    "HOME_POSITION": 0.5,
+}
+
+API_STREAM_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 100.0,
+    "ATTITUDE_QUATERNION": 50.0,
+    "LOCAL_POSITION_NED": 30.0,
+    "GLOBAL_POSITION_INT": 50.0,
+    "POSITION_TARGET_LOCAL_NED": 10.0,
+    "ATTITUDE_TARGET": 10.0,
+    "SERVO_OUTPUT_RAW": 10.0,
+    "SYS_STATUS": 5.0,
+    "EXTENDED_SYS_STATE": 5.0,
+    "GPS_RAW_INT": 10.0,
+    "HOME_POSITION": 0.5,
+    "SYSTEM_TIME": 1.0,
+}

@@ -1,0 +1,242 @@
+"""Outgoing messages decoded by pymavlink, with NED/FRD signs checked on hand-worked cases; px4 mode encoding."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink2
+
+from fcu import frames
+from fcu.mavlink import outbound, px4
+from fcu.mavlink.codec import Encoder
+from fcu.mavlink.outbound import BUILDERS, EARTH_RADIUS_M, Telemetry
+from fcu.reference import Reference
+
+GCS = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def _decode(data: bytes) -> mavlink2.MAVLink_message:
+    msgs = GCS.parse_buffer(data)
+    assert msgs is not None and len(msgs) == 1
+    return msgs[0]
+
+
+def _telemetry(**overrides) -> Telemetry:
+    base = dict(
+        time_s=12.345, position_nwu=(0.0, 0.0, 0.0), velocity_nwu=(0.0, 0.0, 0.0),
+        quaternion_nwu=(1.0, 0.0, 0.0, 0.0), body_rates_flu=(0.0, 0.0, 0.0), euler_nwu=(0.0, 0.0, 0.0),
+        mode="HOLD", armed=False, in_air=False,
+    )
+    base.update(overrides)
+    return Telemetry(**base)
+
+
+def _build(name: str, **overrides) -> mavlink2.MAVLink_message:
+    return _decode(BUILDERS[name](Encoder(sysid=2), _telemetry(**overrides)))
+
+
+# ------------------------------------------------------------------ NED signs
+
+def test_two_metres_up_and_flying_west_is_negative_z_and_negative_vy_in_ned():
+    msg = _build("LOCAL_POSITION_NED", position_nwu=(1.0, 3.0, 2.0), velocity_nwu=(0.5, 1.0, 0.25))
+    assert (msg.x, msg.y, msg.z) == (1.0, -3.0, -2.0)
+    assert (msg.vx, msg.vy, msg.vz) == (0.5, -1.0, -0.25)
+    assert msg.time_boot_ms == 12345  # simulated time
+
+
+def test_yaw_left_in_nwu_is_negative_yaw_in_ned_and_nose_down_is_negative_pitch():
+    msg = _build("ATTITUDE", euler_nwu=(0.1, 0.2, 0.5), body_rates_flu=(0.01, 0.02, 0.03))
+    assert msg.roll == pytest.approx(0.1) and msg.pitch == pytest.approx(-0.2) and msg.yaw == pytest.approx(-0.5)
+    assert (msg.rollspeed, msg.pitchspeed, msg.yawspeed) == pytest.approx((0.01, -0.02, -0.03))
+
+
+def test_attitude_quaternion_is_the_same_attitude_in_ned():
+    q_nwu = frames.euler_to_quaternion(0.1, 0.2, 0.5)
+    msg = _build("ATTITUDE_QUATERNION", quaternion_nwu=q_nwu, body_rates_flu=(0.0, 0.0, 0.3))
+    assert frames.quaternion_to_euler(msg.q1, msg.q2, msg.q3, msg.q4) == pytest.approx((0.1, -0.2, -0.5))
+    assert msg.yawspeed == pytest.approx(-0.3)
+
+
+def test_attitude_target_quaternion_thrust_and_ignore_bits():
+    msg = _build("ATTITUDE_TARGET", attitude_target_nwu=(0.0, 0.0, 0.5), thrust_target=0.6)
+    assert frames.quaternion_to_euler(*msg.q) == pytest.approx((0.0, 0.0, -0.5))
+    assert msg.thrust == pytest.approx(0.6)
+    rates_ignored = (mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                     | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                     | mavlink2.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+    assert msg.type_mask == rates_ignored
+    none = _build("ATTITUDE_TARGET")
+    assert none.type_mask & mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+
+
+def test_position_target_in_ned_with_a_bit_per_nan_field():
+    nan = math.nan
+    ref = Reference(1.0, 2.0, 3.0, vx=0.5, vy=-0.5, vz=1.0, ax=nan, ay=nan, az=nan, yaw=0.5, yaw_rate=0.1)
+    msg = _build("POSITION_TARGET_LOCAL_NED", position_target=ref)
+    assert msg.coordinate_frame == mavlink2.MAV_FRAME_LOCAL_NED
+    assert (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz) == (1.0, -2.0, -3.0, 0.5, 0.5, -1.0)
+    assert msg.yaw == pytest.approx(-0.5) and msg.yaw_rate == pytest.approx(-0.1)
+    assert msg.type_mask == (mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                             | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+    assert BUILDERS["POSITION_TARGET_LOCAL_NED"](Encoder(2), _telemetry()) == b""  # no target engaged
+
+
+def test_global_position_from_home_by_flat_earth_projection():
+    msg = _build("GLOBAL_POSITION_INT", position_nwu=(100.0, 50.0, 2.0), velocity_nwu=(1.0, 2.0, 0.5),
+                 euler_nwu=(0.0, 0.0, 0.5), home_lat_deg=47.0, home_lon_deg=8.0, home_alt_m=400.0)
+    assert msg.lat == round((47.0 + math.degrees(100.0 / EARTH_RADIUS_M)) * 1e7)
+    east = -50.0  # 50 m west
+    assert msg.lon == round((8.0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(47.0))))) * 1e7)
+    assert msg.lon < 8.0e7
+    assert (msg.alt, msg.relative_alt) == (402000, 2000)
+    assert (msg.vx, msg.vy, msg.vz) == (100, -200, -50)  # cm/s NED
+    assert msg.hdg == round((360.0 - math.degrees(0.5)) * 100)
+
+
+def test_gps_raw_int_has_a_3d_fix_and_course_over_ground():
+    msg = _build("GPS_RAW_INT", velocity_nwu=(0.0, 3.0, 0.0))  # flying west
+    assert msg.fix_type == mavlink2.GPS_FIX_TYPE_3D_FIX and msg.satellites_visible >= 6
+    assert msg.cog == 27000 and msg.vel == 300
+    assert msg.time_usec == 12345000
+    assert _build("GPS_RAW_INT").cog == 0xFFFF  # standing still: course unknown
+
+
+def test_home_position_is_the_configured_home_at_the_local_origin():
+    msg = _build("HOME_POSITION", home_lat_deg=47.397742, home_lon_deg=8.545594, home_alt_m=488.0)
+    assert (msg.latitude, msg.longitude, msg.altitude) == (473977420, 85455940, 488000)
+    assert (msg.x, msg.y, msg.z) == (0.0, 0.0, 0.0)
+
+
+def test_sys_status_reports_every_sensor_present_enabled_healthy_and_prearm_ok():
+    msg = _build("SYS_STATUS", load=0.25)
+    needed = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+              | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+              | mavlink2.MAV_SYS_STATUS_PREARM_CHECK)
+    for field in ("present", "enabled", "health"):
+        assert getattr(msg, f"onboard_control_sensors_{field}") & needed == needed
+    assert msg.load == 250 and msg.battery_remaining == -1
+
+
+@pytest.mark.parametrize("mode, in_air, expected", [
+    ("HOLD", False, mavlink2.MAV_LANDED_STATE_ON_GROUND), ("TAKEOFF", False, mavlink2.MAV_LANDED_STATE_ON_GROUND),
+    ("TAKEOFF", True, mavlink2.MAV_LANDED_STATE_TAKEOFF), ("OFFBOARD", True, mavlink2.MAV_LANDED_STATE_IN_AIR),
+    ("LAND", True, mavlink2.MAV_LANDED_STATE_LANDING)])
+def test_extended_sys_state_landed_state(mode, in_air, expected):
+    msg = _build("EXTENDED_SYS_STATE", mode=mode, in_air=in_air, armed=True)
+    assert msg.landed_state == expected and msg.vtol_state == mavlink2.MAV_VTOL_STATE_MC
+
+
+def test_servo_outputs_are_pwm_linear_in_thrust_over_max_thrust():
+    thrusts = (0.0, 4.25, 8.5, 12.0)
+    servo = _build("SERVO_OUTPUT_RAW", rotor_thrusts_N=thrusts, rotor_thrust_max_N=8.5)
+    assert (servo.servo1_raw, servo.servo2_raw, servo.servo3_raw, servo.servo4_raw) == (1000, 1500, 2000, 2000)
+    assert servo.servo5_raw == 0
+    status = _build("ACTUATOR_OUTPUT_STATUS", rotor_thrusts_N=thrusts, rotor_thrust_max_N=8.5)
+    assert status.active == 4 and status.actuator[:4] == [1000.0, 1500.0, 2000.0, 2000.0]
+
+
+def test_system_time_is_sim_time_since_boot_and_wall_epoch():
+    msg = _build("SYSTEM_TIME", unix_time_s=1_700_000_000.5)
+    assert msg.time_boot_ms == 12345 and msg.time_unix_usec == 1_700_000_000_500_000
+
+
+# ------------------------------------------------------------------ px4 personality on the wire
+
+@pytest.mark.parametrize("mode, pymavlink_name", [
+    ("OFFBOARD", "OFFBOARD"), ("HOLD", "LOITER"), ("TAKEOFF", "TAKEOFF"), ("LAND", "LAND"), ("RTL", "RTL"),
+    ("POSCTL", "POSCTL"), ("MISSION", "MISSION")])
+def test_heartbeat_mode_reads_back_in_pymavlink(mode, pymavlink_name):
+    msg = _build("HEARTBEAT", mode=mode, armed=True)
+    assert (msg.type, msg.autopilot) == (mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4)
+    assert mavutil.mode_string_v10(msg) == pymavlink_name
+    assert msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    assert msg.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert px4.mode_from_custom_mode(msg.custom_mode) == mode
+
+
+def test_heartbeat_precomputed_px4_values_and_system_status():
+    assert px4.custom_mode("OFFBOARD") == 0x60000 and px4.custom_mode("HOLD") == 0x03040000
+    assert px4.custom_mode("TAKEOFF") == 0x02040000 and px4.custom_mode("LAND") == 0x06040000
+    assert px4.custom_mode("POSCTL") == 3 << 16
+    disarmed = _build("HEARTBEAT", mode="HOLD", armed=False)
+    assert not disarmed.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    assert disarmed.system_status == mavlink2.MAV_STATE_STANDBY
+    assert _build("HEARTBEAT", armed=True).system_status == mavlink2.MAV_STATE_ACTIVE
+    assert _build("HEARTBEAT", armed=True, failsafe=True).system_status == mavlink2.MAV_STATE_CRITICAL
+    assert _decode(BUILDERS["HEARTBEAT"](Encoder(sysid=2), _telemetry())).get_srcSystem() == 2
+
+
+@pytest.mark.parametrize("name", sorted(mavutil.px4_map))
+def test_what_pymavlink_set_mode_sends_decodes_to_our_mode_or_none(name):
+    base, main, sub = mavutil.px4_map[name]
+    expected = {"LOITER": "HOLD", "OFFBOARD": "OFFBOARD", "TAKEOFF": "TAKEOFF", "LAND": "LAND", "RTL": "RTL",
+                "MISSION": "MISSION", "POSCTL": "POSCTL"}.get(name)
+    assert px4.mode_from_set_mode(float(base), float(main), float(sub)) == expected
+
+
+def test_what_mavsdk_and_set_mode_messages_send_decodes():
+    assert px4.mode_from_set_mode(129.0, 6.0, 0.0) == "OFFBOARD"  # offboard.start(), armed
+    assert px4.mode_from_set_mode(129.0, 4.0, 3.0) == "HOLD"  # offboard.stop()
+    assert px4.mode_from_set_mode(1, *px4.split_custom_mode(px4.custom_mode("LAND"))) == "LAND"  # SET_MODE message
+    assert px4.mode_from_set_mode(1.0, 4.0, 0.0) == "MISSION"  # PX4: AUTO without a sub mode
+    for garbage in ((math.nan, 6.0, 0.0), (1.0, math.nan, 0.0), (1.0, 6.0e9, 0.0), (0.0, 6.0, 0.0), (1.0, 4.0, 99.0)):
+        assert px4.mode_from_set_mode(*garbage) is None
+
+
+def test_autopilot_version_capabilities():
+    msg = _build("AUTOPILOT_VERSION")
+    for bit in (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2, mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+                mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT, mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+                mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED):
+        assert msg.capabilities & bit
+    assert msg.flight_sw_version >> 24 == 1 and msg.uid != 0
+
+
+# ------------------------------------------------------------------ replies and events
+
+def test_statustext_short_long_exact_and_capped():
+    enc = Encoder(1)
+    (frame,) = outbound.statustext(enc, mavlink2.MAV_SEVERITY_WARNING, "Offboard: no setpoint stream")
+    short = _decode(frame)
+    assert short.text == "Offboard: no setpoint stream" and short.id == 0
+    text = "x" * 60 + "y" * 60
+    chunks = [_decode(f) for f in outbound.statustext(enc, mavlink2.MAV_SEVERITY_INFO, text)]
+    assert [c.chunk_seq for c in chunks] == [0, 1, 2] and len({c.id for c in chunks}) == 1 and chunks[0].id != 0
+    assert "".join(c.text for c in chunks) == text
+    exact = [_decode(f) for f in outbound.statustext(enc, mavlink2.MAV_SEVERITY_INFO, "z" * 100)]
+    assert [len(c.text) for c in exact] == [50, 50, 0]
+    capped = [_decode(f) for f in outbound.statustext(enc, mavlink2.MAV_SEVERITY_INFO, "w" * 1000)]
+    assert len(capped) == 4 and capped[-1].text.endswith("...")
+
+
+def test_command_ack_is_addressed_to_the_requester():
+    msg = _decode(outbound.command_ack(Encoder(1), 400, mavlink2.MAV_RESULT_ACCEPTED, 245, 190))
+    assert (msg.command, msg.result, msg.target_system, msg.target_component) == (400, 0, 245, 190)
+
+
+def test_message_interval_timesync_ping_and_mission_replies():
+    enc = Encoder(1)
+    interval = _decode(outbound.message_interval(enc, 30, 20000))
+    assert (interval.message_id, interval.interval_us) == (30, 20000)
+    sync = _decode(outbound.timesync_reply(enc, request_ts1=777, now_ns=12_345_000_000))
+    assert (sync.tc1, sync.ts1) == (12_345_000_000, 777)
+    ping = _decode(outbound.ping_reply(enc, 999, 5, 245, 190))
+    assert (ping.time_usec, ping.seq, ping.target_system, ping.target_component) == (999, 5, 245, 190)
+    count = _decode(outbound.mission_count(enc, 255, 190, mavlink2.MAV_MISSION_TYPE_FENCE))
+    assert (count.count, count.mission_type, count.target_system) == (0, mavlink2.MAV_MISSION_TYPE_FENCE, 255)
+    ack = _decode(outbound.mission_ack(enc, 255, 190, mavlink2.MAV_MISSION_ACCEPTED, 0))
+    assert ack.type == mavlink2.MAV_MISSION_ACCEPTED
+
+
+def test_a_diverged_state_still_encodes_every_message():
+    bad = float("nan")
+    tel = _telemetry(position_nwu=(1e40, bad, -math.inf), velocity_nwu=(bad, 1e9, -1e9), euler_nwu=(bad, bad, bad),
+                     quaternion_nwu=(bad, bad, bad, bad), body_rates_flu=(math.inf, 0.0, 0.0),
+                     rotor_thrusts_N=(bad, math.inf, -1.0, 1e40), time_s=1e12, armed=True, in_air=True,
+                     position_target=Reference(bad, bad, bad, yaw=bad), attitude_target_nwu=(bad, 0.0, 0.0))
+    enc = Encoder(1)
+    for name, build in BUILDERS.items():
+        data = build(enc, tel)
+        assert data and _decode(data).get_type() == name
