@@ -8,6 +8,7 @@ loop, a gap between calls) it sends once and restarts its phase instead of catch
 
 from __future__ import annotations
 
+import math
 from typing import Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -47,22 +48,29 @@ class StreamScheduler:
         )
         self._min_interval_s = 1.0 / max_rate_hz
         self._streams = {name: _Stream(interval) for name, interval in self._default_interval_s.items()}
+        self._next_s = -math.inf  # earliest time any stream is due: most loop steps stop at this comparison
 
     def due(self, sim_now: float) -> list[str]:
         """The messages whose time has come at simulated time ``sim_now`` (s), each at most once."""
+        now = sim_now + _EPS_S
+        if now < self._next_s:
+            return []
         out = []
+        earliest = math.inf
         for name, stream in self._streams.items():
             if stream.t0 is None:
                 stream.t0, stream.k = sim_now, 1
                 out.append(name)
-                continue
-            next_t = stream.t0 + stream.k * stream.interval_s
-            if sim_now + _EPS_S >= next_t:
-                out.append(name)
-                if sim_now + _EPS_S >= next_t + stream.interval_s:  # we fell behind: no burst, new phase
-                    stream.t0, stream.k = sim_now, 1
-                else:
-                    stream.k += 1
+            else:
+                next_t = stream.t0 + stream.k * stream.interval_s
+                if now >= next_t:
+                    out.append(name)
+                    if now >= next_t + stream.interval_s:  # we fell behind: no burst, new phase
+                        stream.t0, stream.k = sim_now, 1
+                    else:
+                        stream.k += 1
+            earliest = min(earliest, stream.t0 + stream.k * stream.interval_s)
+        self._next_s = earliest
         return out
 
     def set_interval(self, message: int | str, interval_us: float) -> int:
@@ -77,11 +85,13 @@ class StreamScheduler:
             if name in _ALWAYS_ON:
                 return mavlink2.MAV_RESULT_DENIED
             self._streams.pop(name, None)
+            self._next_s = -math.inf
             return mavlink2.MAV_RESULT_ACCEPTED
         if interval_us == 0:
             interval_s = self._default_interval_s.get(name)
             if interval_s is None:  # off by default
                 self._streams.pop(name, None)
+                self._next_s = -math.inf
                 return mavlink2.MAV_RESULT_ACCEPTED
         else:
             interval_s = max(interval_us * 1e-6, self._min_interval_s)
@@ -90,6 +100,7 @@ class StreamScheduler:
             self._streams[name] = _Stream(interval_s)
         elif stream.interval_s != interval_s:
             stream.interval_s, stream.t0 = interval_s, None
+        self._next_s = -math.inf
         return mavlink2.MAV_RESULT_ACCEPTED
 
     def interval_us(self, message: int | str) -> int:
