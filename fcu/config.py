@@ -23,6 +23,8 @@ from typing import Any, Literal
 
 import yaml
 
+from fcu.telemetry_schema import PERIODIC_KEYS
+
 Vec3 = tuple[float, float, float]
 
 
@@ -273,6 +275,7 @@ class LimitsConfig:
     xy_acc_max_m_s2: float = 5.0  # MPC_ACC_HOR_MAX
     z_acc_max_m_s2: float = 4.0  # MPC_ACC_UP_MAX
     jerk_max_m_s3: float = 8.0  # MPC_JERK_MAX
+    yaw_rate_max_deg_s: float = 45.0  # MPC_YAWRAUTO_MAX: how fast the reference filter turns the heading
     land_speed_m_s: float = 0.7  # MPC_LAND_SPEED
     fence_radius_m: float = 200.0  # horizontal distance from home a setpoint may ask for
     fence_alt_max_m: float = 120.0
@@ -320,6 +323,8 @@ class ZenohConfig:
     def __post_init__(self) -> None:
         _positive(self, "default_rate_hz")
         for key, rate in self.rates_hz.items():
+            if key not in PERIODIC_KEYS:
+                raise ConfigError(f"rates_hz.{key}: unknown key (allowed: {', '.join(PERIODIC_KEYS)})")
             if not (isinstance(rate, (int, float)) and rate > 0):
                 raise ConfigError(f"rates_hz.{key}: must be a number > 0")
 

@@ -1,0 +1,233 @@
+"""The zenoh plane against real zenoh sessions on loopback (peer mode, multicast off, free ports)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import socket
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+import zenoh
+
+from fcu.config import Config, ZenohConfig
+from fcu.telemetry import ZenohPlane, peer_config
+from fcu.telemetry_schema import KEYS, PERIODIC_KEYS
+
+SYSID = 7
+WAIT_S = 5.0
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(get: Callable[[], object], timeout_s: float = WAIT_S) -> object:
+    """Poll ``get`` until it returns something truthy; fail after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = get()
+        if value:
+            return value
+        time.sleep(0.001)
+    pytest.fail(f"nothing within {timeout_s} s")
+
+
+def collect(subscriber: zenoh.Subscriber, done: Callable[[dict[str, list]], bool]) -> dict[str, list]:
+    """Samples by key (the part after fcu/<sysid>/) as (encoding, payload text, doc), until ``done``."""
+    got: dict[str, list] = {}
+
+    def more() -> bool:
+        while (sample := subscriber.try_recv()) is not None:
+            key = str(sample.key_expr).removeprefix(f"fcu/{SYSID}/")
+            text = sample.payload.to_string()
+            got.setdefault(key, []).append((str(sample.encoding), text, json.loads(text)))
+        return done(got)
+
+    wait_for(more)
+    return got
+
+
+@pytest.fixture
+def endpoint() -> str:
+    return f"tcp/127.0.0.1:{free_tcp_port()}"
+
+
+def open_plane(endpoint: str, **zenoh_fields: object) -> ZenohPlane:
+    config = Config()
+    cfg = ZenohConfig(listen=(endpoint,), **zenoh_fields)
+    plane = ZenohPlane.open(cfg, sysid=SYSID, instance=0, config=config.to_dict(), config_digest=config.digest())
+    assert plane is not None
+    return plane
+
+
+@pytest.fixture
+def plane(endpoint: str) -> Iterator[ZenohPlane]:
+    plane = open_plane(endpoint, rates_hz={"control/position": 1000.0})
+    yield plane
+    plane.close()
+
+
+@pytest.fixture
+def peer(endpoint: str) -> Iterator[zenoh.Session]:
+    """A second peer connected to the plane's endpoint: the monitoring side."""
+    with zenoh.open(peer_config((), (endpoint,))) as session:
+        yield session
+
+
+@pytest.fixture
+def subscriber(peer: zenoh.Session) -> zenoh.Subscriber:
+    return peer.declare_subscriber(f"fcu/{SYSID}/**", zenoh.handlers.FifoChannel(100_000))
+
+
+def wait_matched(plane: ZenohPlane, keys: tuple[str, ...] = tuple(KEYS)) -> None:
+    wait_for(lambda: all(plane.has_subscribers(key) for key in keys))
+
+
+def test_every_key_arrives_with_its_declared_encoding_t_seq_and_frame(plane, subscriber):
+    wait_matched(plane)
+    for key in PERIODIC_KEYS:
+        assert plane.due(key, 0.0)
+        plane.publish(key, 0.0, {"value": 1.5})
+    plane.event(0.0, 4, "OFFBOARD rejected: no setpoint")
+    got = collect(subscriber, lambda got: len(got) == len(KEYS))
+    for key, spec in KEYS.items():
+        ((encoding, _, doc),) = got[key]
+        assert encoding == f"application/json;{spec.schema}"
+        assert (doc["t"], doc["seq"], doc.get("frame")) == (0.0, 0, spec.frame)
+    assert got["state"][0][2]["value"] == 1.5
+    assert {k: got["events"][0][2][k] for k in ("severity", "text")} == {
+        "severity": 4, "text": "OFFBOARD rejected: no setpoint"}
+
+
+def test_decimation_gives_the_configured_rate_on_simulated_time_with_no_seq_gaps(plane, subscriber):
+    wait_matched(plane)
+    rates = {"state": 100.0, "control/position": 1000.0, "timing": 10.0}  # default, rates_hz, key default
+    sim_t, dt = 0.0, 0.001
+    while sim_t < 2.0 - dt / 2:  # 2 simulated seconds of a 1 kHz loop, clock built by summing steps
+        for key in rates:
+            if plane.due(key, sim_t):
+                plane.publish(key, sim_t, {})
+        sim_t += dt
+    expected = {key: round(2.0 * rate) for key, rate in rates.items()}
+    got = collect(subscriber, lambda got: all(len(got.get(k, ())) >= n for k, n in expected.items()))
+    for key, rate in rates.items():
+        docs = [doc for _, _, doc in got[key]]
+        assert abs(len(docs) - 2.0 * rate) <= 1, key
+        assert [d["seq"] for d in docs] == list(range(len(docs))), key
+        periods = [b["t"] - a["t"] for a, b in zip(docs, docs[1:])]
+        assert all(p == pytest.approx(1.0 / rate, abs=1e-9) for p in periods), key
+    assert plane.counters()["published"]["control/position"] == 2000
+    assert set(plane.counters()["dropped"].values()) == {0}
+
+
+def test_nothing_is_due_while_nobody_subscribes(endpoint):
+    plane = open_plane(endpoint)
+    try:
+        assert not any(plane.due("state", k * 0.01) for k in range(100))
+        assert plane.counters()["published"]["state"] == 0
+    finally:
+        plane.close()
+
+
+def test_non_finite_numbers_arrive_as_null_in_standard_json(plane, subscriber):
+    wait_matched(plane, ("state",))
+    plane.publish("state", 0.5, {"position": [math.nan, math.inf, 1.0], "velocity": [0.0, 0.0, -math.inf],
+                                 "landed": True})
+    ((_, text, _),) = collect(subscriber, lambda got: "state" in got)["state"]
+
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"{constant} is not standard JSON")
+
+    doc = json.loads(text, parse_constant=refuse)
+    assert doc["position"] == [None, None, 1.0] and doc["velocity"] == [0.0, 0.0, None] and doc["landed"] is True
+
+
+def test_an_unencodable_sample_is_counted_as_dropped_and_seq_stays_gapless(plane, subscriber, caplog):
+    wait_matched(plane, ("actuators",))
+    with caplog.at_level(logging.WARNING, logger="fcu.telemetry"):
+        plane.publish("actuators", 0.0, {"u_cmd": object()})
+        plane.publish("actuators", 0.01, {"u_cmd": object()})
+    plane.publish("actuators", 0.02, {"u_cmd": [16.7, 0.0, 0.0, 0.0]})
+    ((_, _, doc),) = collect(subscriber, lambda got: "actuators" in got)["actuators"]
+    assert (doc["seq"], doc["u_cmd"][0]) == (0, 16.7)
+    assert plane.counters()["dropped"]["actuators"] == 2
+    assert len(caplog.records) == 1  # one warning per key, not one per sample
+
+
+def test_liveliness_token_is_visible_then_gone_after_close(endpoint):
+    plane = open_plane(endpoint)
+    with zenoh.open(peer_config((), (endpoint,))) as peer:
+        tokens = peer.liveliness().declare_subscriber(f"fcu/{SYSID}/alive", zenoh.handlers.FifoChannel(16),
+                                                      history=True)
+        put = wait_for(tokens.try_recv)
+        assert (str(put.key_expr), put.kind) == (f"fcu/{SYSID}/alive", zenoh.SampleKind.PUT)
+        plane.close()
+        plane.close()  # idempotent
+        gone = wait_for(tokens.try_recv, timeout_s=2.0)
+        assert gone.kind == zenoh.SampleKind.DELETE
+
+
+def get_reply(plane: ZenohPlane, peer: zenoh.Session, selector: str, params: Callable[[], dict]) -> tuple[str, dict]:
+    """Query from the peer while the plane's owner polls in its own thread, as the daemon loop does."""
+    replies = peer.get(selector, timeout=WAIT_S)
+
+    def answered():
+        plane.poll_queries(params)
+        return replies.try_recv()
+
+    reply = wait_for(answered)
+    assert reply.ok is not None, reply.err
+    return str(reply.ok.encoding), json.loads(reply.ok.payload.to_string())
+
+
+def test_config_queryable_returns_the_resolved_config_and_its_digest(plane, peer):
+    config = Config()
+    encoding, doc = get_reply(plane, peer, f"fcu/{SYSID}/config", dict)
+    assert encoding == "application/json;fcu.config.v1"
+    assert doc["digest"] == config.digest() and doc["sysid"] == SYSID
+    assert doc["config"] == json.loads(json.dumps(config.to_dict()))
+    assert doc["config"]["delay"]["input_delay_s"] == 0.020
+
+
+def test_params_queryable_answers_from_the_callers_thread_with_current_values(plane, peer):
+    values = {"IFT_POS_K1": 4.0, "COM_OF_LOSS_T": 1.0}
+    encoding, doc = get_reply(plane, peer, "fcu/*/params", lambda: dict(values))
+    assert (encoding, doc) == ("application/json;fcu.params.v1", values)
+
+
+def test_open_on_a_taken_endpoint_returns_none_with_one_warning(plane, endpoint, caplog):
+    with caplog.at_level(logging.WARNING):
+        second = ZenohPlane.open(ZenohConfig(listen=(endpoint,)), sysid=SYSID + 1, instance=0, config={},
+                                 config_digest="0")
+    assert second is None
+    (record,) = caplog.records
+    assert record.levelno == logging.WARNING and endpoint in record.getMessage()
+    assert "\n" not in record.getMessage()
+
+
+def test_disabled_zenoh_opens_nothing_and_says_nothing(caplog):
+    with caplog.at_level(logging.DEBUG):
+        assert ZenohPlane.open(ZenohConfig(enabled=False), sysid=1, instance=0, config={}, config_digest="") is None
+    assert caplog.records == []
+
+
+def test_connect_to_a_dead_endpoint_still_opens_quickly_and_publishes(endpoint):
+    dead = f"tcp/127.0.0.1:{free_tcp_port()}"  # nothing listens there
+    started = time.monotonic()
+    plane = open_plane(endpoint, connect=(dead,))
+    try:
+        assert time.monotonic() - started < 1.0
+        with zenoh.open(peer_config((), (endpoint,))) as session:
+            subscriber = session.declare_subscriber(f"fcu/{SYSID}/state", zenoh.handlers.FifoChannel(16))
+            wait_matched(plane, ("state",))
+            assert plane.due("state", 0.0)
+            plane.publish("state", 0.0, {"landed": True})
+            sample = wait_for(subscriber.try_recv)
+            assert json.loads(sample.payload.to_string())["landed"] is True
+    finally:
+        plane.close()
