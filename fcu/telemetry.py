@@ -59,7 +59,6 @@ def _plain(obj: Any) -> Any:
 
 
 _ENCODER = json.JSONEncoder(allow_nan=False, separators=(",", ":"), default=_plain)
-_LENIENT_ENCODER = json.JSONEncoder(allow_nan=True, separators=(",", ":"), default=_plain)
 _ZENOH_SOURCE = re.compile(r"\s+at /\S+?\.rs:\d+\.?")
 
 
@@ -95,7 +94,7 @@ def encode_json(doc: Any) -> str:
     try:
         return _ENCODER.encode(doc)
     except ValueError:  # a non-finite float somewhere: the rare path
-        return _ENCODER.encode(_finite_or_null(json.loads(_LENIENT_ENCODER.encode(doc))))
+        return _ENCODER.encode(_finite_or_null(doc))
 
 
 def _finite_or_null(value: Any) -> Any:
@@ -103,9 +102,10 @@ def _finite_or_null(value: Any) -> Any:
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _finite_or_null(v) for k, v in value.items()}
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):
         return [_finite_or_null(v) for v in value]
-    return value
+    tolist = getattr(value, "tolist", None)
+    return _finite_or_null(tolist()) if tolist is not None else value
 
 
 def rates_hz(cfg: ZenohConfig) -> dict[str, float]:
