@@ -49,7 +49,6 @@ MAX_QUERIES_PER_POLL = 8  # bounds the work poll_queries adds to one loop turn
 _DUE_TOLERANCE = 1e-6  # of a period: absorbs float drift of a sim clock built by summing steps
 
 
-
 def _plain(obj: Any) -> Any:
     """numpy arrays and scalars (anything with tolist()) as plain JSON values."""
     tolist = getattr(obj, "tolist", None)

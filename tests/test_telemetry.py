@@ -13,7 +13,7 @@ import pytest
 import zenoh
 
 from fcu.config import Config, ZenohConfig
-from fcu.telemetry import ZenohPlane, peer_config
+from fcu.telemetry import QUERY_QUEUE, ZenohPlane, peer_config
 from fcu.telemetry_schema import KEYS, PERIODIC_KEYS
 
 SYSID = 7
@@ -198,6 +198,28 @@ def test_params_queryable_answers_from_the_callers_thread_with_current_values(pl
     values = {"IFT_POS_K1": 4.0, "COM_OF_LOSS_T": 1.0}
     encoding, doc = get_reply(plane, peer, "fcu/*/params", lambda: dict(values))
     assert (encoding, doc) == ("application/json;fcu.params.v1", values)
+
+
+def test_a_query_flood_leaves_no_querier_waiting_and_reads_params_once_per_poll(plane, peer):
+    flood = 10 * QUERY_QUEUE
+    pending = [peer.get(f"fcu/{SYSID}/params", timeout=WAIT_S) for _ in range(flood)]
+    calls, answered, finished = [], [], set()
+
+    def every_get_finished() -> bool:
+        plane.poll_queries(lambda: calls.append(1) or {"MPC_LAND_SPEED": 0.7})
+        for i, replies in enumerate(pending):
+            try:
+                while i not in finished and (reply := replies.try_recv()) is not None:
+                    answered.append(reply.ok is not None)
+            except zenoh.ZError:  # "channel is empty and closed": this get is complete
+                finished.add(i)
+        return len(finished) == flood
+
+    started = time.monotonic()
+    wait_for(every_get_finished)
+    assert time.monotonic() - started < WAIT_S / 2  # answered or dropped, none left to time out
+    assert 1 <= sum(answered) <= flood and all(answered)
+    assert len(calls) <= sum(answered)  # one params() per poll that found queries, not one per query
 
 
 def test_open_on_a_taken_endpoint_returns_none_with_one_warning(plane, endpoint, caplog):
