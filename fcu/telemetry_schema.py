@@ -88,7 +88,7 @@ KEYS: dict[str, KeySchema] = {
             "u_eq": f"m/s², {_VEC} world NWU: equivalent control u_p,eq, eq. (11)",
             "u_sw": f"m/s², {_VEC} world NWU: switching control u_p,sw = −k3 s_p − k4 tanh(s_p)",
             "u_p": f"m/s², {_VEC} world NWU: virtual control u_p = u_eq + u_sw",
-            "guard_active": "bool: the eq. (13) guard clamped u_pz + g this step",
+            "guard_active": "bool: the eq. (13) guard clamped u_pz + g since the previous sample",
         },
     ),
     "control/attitude": KeySchema(
@@ -132,12 +132,13 @@ KEYS: dict[str, KeySchema] = {
         10.0,
         {
             "target_period_s": "s wall: the loop period asked for (1 / (control rate · speed factor))",
-            "period_s": "s wall: mean loop period since the previous timing sample",
-            "jitter_s": "s wall: RMS deviation of the period from target_period_s in that window",
-            "jitter_max_s": "s wall: largest |period − target_period_s| in that window",
-            "overruns": "count: steps that started late by more than one period, since start",
-            "cpu_per_step_s": "s CPU: mean process CPU time per step in that window",
-            "realtime_factor": "simulated seconds per wall second in that window",
+            "period_s": "s wall: mean time between step starts since the previous timing sample",
+            "jitter_s": "s wall: mean lateness of a step start behind its schedule, in that window",
+            "jitter_max_s": "s wall: largest lateness in that window",
+            "overruns": "count since start: steps late by more than a period (real time or slower), "
+            "and schedule slips when too far behind to catch up",
+            "cpu_per_step_s": "s CPU: mean processing time per step in that window",
+            "realtime_factor": "simulated seconds per wall second since the previous timing sample",
             "zenoh": "{'published': {key: count}, 'dropped': {key: count}} since start (the plane's counters)",
         },
     ),
@@ -147,9 +148,11 @@ KEYS: dict[str, KeySchema] = {
         True,
         10.0,
         {
-            "links": "{link name ('gcs', 'api'): {'rx_packets', 'tx_packets', 'rx_rejected', 'dropped': "
-            "counts since start; 'delay_s': s, configured one-way transport delay; 'peers': count "
-            "heard within the peer timeout}}",
+            "links": "{link name ('gcs', 'api'): counters since start: 'rx_packets', 'rx_bytes', "
+            "'rx_rejected' (not MAVLink, bad CRC, unsupported), 'recv_errors', 'tx_packets', 'tx_bytes', "
+            "'send_errors', 'dropped_loss' (injected loss), 'dropped_overflow' (delay queue full), "
+            "'peers_refused'; now: 'queued_in', 'queued_out', 'peers'; configured: 'delay_s', 'jitter_s' "
+            "(s, one way, simulated time), 'loss' (probability)}",
         },
     ),
     "events": KeySchema(

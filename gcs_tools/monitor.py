@@ -109,9 +109,12 @@ def vehicle_line(v: Vehicle) -> str:
     u_cmd = v.latest.get("actuators", {}).get("u_cmd")
     links = v.latest.get("link", {}).get("links")
     drops = None
-    if isinstance(links, dict):
+    if isinstance(links, dict):  # every dropped_* counter of every link (injected loss, overflow)
         drops = sum(
-            d.get("dropped", 0) for d in links.values() if isinstance(d, dict) and isinstance(d.get("dropped"), int)
+            count
+            for counters in links.values() if isinstance(counters, dict)
+            for name, count in counters.items()
+            if name.startswith("dropped") and isinstance(count, int) and not isinstance(count, bool)
         )
     position = state.get("position")
     if isinstance(position, list) and len(position) == 3:

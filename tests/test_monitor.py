@@ -35,7 +35,8 @@ FIELDS = {
     "control/attitude": {"controller": "iftsmc", "s": [0.001, 0.0, 0.0]},
     "actuators": {"u_cmd": [16.677, 0.0, 0.0, 0.0]},
     "timing": {"jitter_s": 4.2e-5},
-    "link": {"links": {"gcs": {"dropped": 2}, "api": {"dropped": 1}}},
+    "link": {"links": {"gcs": {"rx_packets": 900, "dropped_loss": 2, "dropped_overflow": 0},
+                       "api": {"rx_packets": 40, "dropped_loss": 0, "dropped_overflow": 1}}},
 }
 
 
