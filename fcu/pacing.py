@@ -27,7 +27,7 @@ class Pacer:
         self._late: deque[float] = deque(maxlen=window)
         self._starts: deque[float] = deque(maxlen=window)
         self.cpu_s = 0.0
-        self._since = [0, 0.0, 0.0, 0.0]  # steps, sum of lateness, max lateness, cpu since last recent()
+        self._since = [0, 0.0, 0.0, 0.0, None, 0.0]  # steps, lateness sum and max, cpu, first and last start
 
     def due_wall(self) -> float:
         """Wall time at which the next step is due."""
@@ -59,13 +59,17 @@ class Pacer:
         if late > since[2]:
             since[2] = late
         since[3] += cpu_s
+        if since[4] is None:
+            since[4] = wall_start
+        since[5] = wall_start
 
     def recent(self) -> dict[str, float]:
         """Cheap summary of the steps since the previous call (for telemetry at up to 1 kHz)."""
-        n, total, worst, cpu = self._since
-        self._since = [0, 0.0, 0.0, 0.0]
+        n, total, worst, cpu, first, last = self._since
+        self._since = [0, 0.0, 0.0, 0.0, None, 0.0]
         return {
             "steps": n,
+            "period_s": (last - first) / (n - 1) if n > 1 else self.wall_period,
             "jitter_mean_s": total / n if n else 0.0,
             "jitter_max_s": worst,
             "cpu_per_step_s": cpu / n if n else 0.0,

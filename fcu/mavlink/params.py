@@ -110,6 +110,10 @@ class ParamTable:
     def param(self, name: str) -> Param:
         return self._params[self._index[name]]
 
+    def values(self) -> dict[str, float | int]:
+        """Every parameter's current value, by name, in table order."""
+        return {p.name: v for p, v in zip(self._params, self._values)}
+
     def value(self, name: str) -> float | int:
         return self._values[self._index[name]]
 

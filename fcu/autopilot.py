@@ -1,0 +1,177 @@
+"""The autopilot of ``fcu run``: vehicle state machine + reference filter + flight core, stepped together.
+
+Pure: no sockets, no clocks; every call takes the times it needs (``wall_t`` monotonic wall seconds
+for the link timeouts; simulated time is the core's own ``t``).  The MAVLink server turns messages
+into calls on this class and its answers into acks and STATUSTEXT; the daemon paces :meth:`step`.
+Core frame NWU/FLU throughout; home is the origin.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+from fcu.config import Config, ConfigError, with_override
+from fcu.flight_core import FlightCore
+from fcu.offboard import Fence, Rejection, parse_position_target
+from fcu.reference import Reference
+from fcu.reference_filter import ReferenceFilter
+from fcu.vehicle import CommandResult, Snapshot, Vehicle
+
+SEVERITY_CRITICAL = 2  # MAV_SEVERITY
+
+
+class Autopilot:
+    """One simulated vehicle with its flight modes, on the ground at home, disarmed, motors off."""
+
+    def __init__(self, cfg: Config, *, sysid: int) -> None:
+        self.cfg = cfg
+        self.sysid = sysid
+        self.core = FlightCore(cfg, position=(0.0, 0.0, 0.0), yaw=0.0, airborne=False)
+        self.vehicle = Vehicle(cfg.failsafe, cfg.limits)
+        self.refilter = ReferenceFilter(cfg.limits, self.core.dt)
+        self.refilter.reset((0.0, 0.0, 0.0))
+        self.reference: Reference | None = None
+        self.source = "idle"
+        self.fence = Fence.from_limits(cfg.limits)
+        self.on_config_change: Callable[[Config], None] | None = None
+        self._events: deque[tuple[int, str]] = deque(maxlen=256)
+        self.faults = 0
+
+    # ------------------------------------------------------------------ state, for telemetry
+
+    @property
+    def mode(self) -> str:
+        return self.vehicle.mode
+
+    @property
+    def armed(self) -> bool:
+        return self.vehicle.armed
+
+    @property
+    def failsafe(self) -> bool:
+        return self.vehicle.failsafe
+
+    @property
+    def in_air(self) -> bool:
+        return not self.core.plant.landed
+
+    def _now(self, wall_t: float) -> Snapshot:
+        p = self.core.plant
+        return Snapshot(self.core.t, wall_t, (p.x, p.y, p.z), p.landed)
+
+    # ------------------------------------------------------------------ the loop
+
+    def step(self, wall_t: float) -> None:
+        """One plant step: let the vehicle decide, shape the reference of its mode, fly."""
+        core = self.core
+        vehicle = self.vehicle
+        vehicle.update(self._now(wall_t))
+        source = vehicle.reference_source
+        if source != self.source:
+            self._switch_source(source)
+        self.reference = ref = self._reference(source)
+        core.step(ref)
+        if core.fault is not None:
+            self._fault(core.fault, wall_t)
+        self._events.extend(vehicle.drain_events())
+
+    def _switch_source(self, source: str) -> None:
+        if self.source == "idle" or source == "idle":
+            p = self.core.plant
+            self.refilter.reset((p.x, p.y, p.z), (p.vx, p.vy, p.vz), p.euler()[2])
+        self.source = source
+
+    def _reference(self, source: str) -> Reference | None:
+        f = self.refilter
+        if source == "idle":
+            return None
+        if source == "offboard":
+            target = self.vehicle.offboard_target
+            return f.update(target) if target is not None else f.hold()
+        if source == "takeoff":
+            return f.takeoff(self.vehicle.takeoff_altitude_m)
+        if source == "land":
+            return f.land()
+        if source == "rtl":
+            return f.rtl((0.0, 0.0), max(self.cfg.failsafe.takeoff_alt_m, self.core.plant.z))
+        return f.hold()
+
+    def _fault(self, reason: str, wall_t: float) -> None:
+        self.faults += 1
+        self.core.clear_fault()
+        p = self.core.plant
+        if not p.is_finite():
+            # nothing sensible can be flown from a non-finite state: put the vehicle down where it was
+            self.core = self._rebuilt_core()
+        self.vehicle.fault(reason, self._now(wall_t))
+        self._events.append((SEVERITY_CRITICAL, f"Failsafe: {reason}"))
+
+    def _rebuilt_core(self) -> FlightCore:
+        old = self.core
+        core = FlightCore(self.cfg, position=(0.0, 0.0, 0.0), airborne=False)
+        core.steps, core.t = old.steps, old.t
+        return core
+
+    def drain_events(self) -> list[tuple[int, str]]:
+        """(MAV_SEVERITY, text) of everything that happened since the last call, oldest first."""
+        events = list(self._events)
+        self._events.clear()
+        return events
+
+    # ------------------------------------------------------------------ commands: (MAV_RESULT, reason)
+
+    def arm(self, force: bool, wall_t: float) -> CommandResult:
+        return self.vehicle.arm(force, self._now(wall_t))
+
+    def disarm(self, force: bool, wall_t: float) -> CommandResult:
+        return self.vehicle.disarm(force, self._now(wall_t))
+
+    def set_mode(self, mode: str, wall_t: float) -> CommandResult:
+        return self.vehicle.set_mode(mode, self._now(wall_t))
+
+    def takeoff(self, altitude_amsl_m: float, wall_t: float) -> CommandResult:
+        """MAV_CMD_NAV_TAKEOFF: to MIS_TAKEOFF_ALT, or to param7 when finite (AMSL, as PX4 reads it)."""
+        relative = None
+        if isinstance(altitude_amsl_m, float) and math.isfinite(altitude_amsl_m):
+            relative = altitude_amsl_m - self.cfg.home.alt_m
+        return self.vehicle.takeoff(relative, self._now(wall_t))
+
+    def offboard_setpoint(self, msg: Any, wall_t: float) -> str | None:
+        """A SET_POSITION_TARGET_LOCAL_NED; None if taken, else the reason it was rejected."""
+        target = parse_position_target(
+            msg.coordinate_frame, msg.type_mask, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz,
+            msg.afx, msg.afy, msg.afz, msg.yaw, msg.yaw_rate,
+            current_yaw_nwu=self.core.plant.euler()[2], limits=self.cfg.limits, home_fence=self.fence,
+        )
+        if isinstance(target, Rejection):
+            return target.reason
+        self.vehicle.offboard_setpoint(target, wall_t)
+        return None
+
+    def gcs_seen(self, wall_t: float) -> None:
+        """A ground station's HEARTBEAT (kept for a GCS-loss failsafe; PX4 arms without one in SITL)."""
+        self.last_gcs_heartbeat = wall_t
+
+    # ------------------------------------------------------------------ parameters
+
+    def apply_param(self, param: Any, value: float | int) -> str:
+        """ParamTable's on_change: '' when the new value is in force, else the reason it is not."""
+        try:
+            cfg = with_override(self.cfg, param.config_key, param.to_config(value))
+        except ConfigError as err:
+            return f"{param.name}: {err}"
+        self._set_config(cfg)
+        return ""
+
+    def _set_config(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.core.configure(cfg)
+        self.refilter.limits = cfg.limits
+        self.vehicle.failsafe_cfg = cfg.failsafe
+        self.vehicle.limits = cfg.limits
+        self.fence = Fence.from_limits(cfg.limits)
+        if self.on_config_change is not None:
+            self.on_config_change(cfg)

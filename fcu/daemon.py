@@ -1,0 +1,199 @@
+"""``fcu run``: the headless flight controller.
+
+The only module that knows clocks, sockets, zenoh and signals together.  It paces the autopilot's
+simulated clock against the wall clock (``--speed-factor``), services the MAVLink links between
+steps, publishes the zenoh plane, and shuts down cleanly on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from fcu.autopilot import Autopilot
+from fcu.cli_util import OneLineParser, fail
+from fcu.config import Config, ConfigError, load_config, parse_host_port, with_override
+from fcu.mavlink import px4
+from fcu.mavlink.link import LinkError, UdpLink
+from fcu.mavlink.server import MavlinkServer
+from fcu.pacing import Pacer
+
+log = logging.getLogger("fcu.run")
+PROG = "fcu run"
+IO_EVERY_STEPS = 10  # within a catch-up batch (speed factor > 1), service the links every 10 steps
+
+
+def build_parser() -> OneLineParser:
+    p = OneLineParser(prog=PROG, description="Run the simulated flight controller (MAVLink over UDP like PX4 SITL).")
+    p.add_argument("--config", help="YAML config (default: built-in defaults, rotor and tilt limits on)")
+    p.add_argument("--instance", type=int, default=0, help="SITL instance i: sysid 1+i, ports +i (default 0)")
+    p.add_argument("--personality", choices=["px4"], default=None, help="MAVLink personality (default px4)")
+    p.add_argument("--speed-factor", type=float, help="simulated seconds per wall second (default 1)")
+    p.add_argument("--gcs-udp", metavar="HOST:PORT", help="GCS link remote (default 127.0.0.1:14550)")
+    p.add_argument("--api-udp", metavar="HOST:PORT", help="API link remote (default 127.0.0.1:14540+i)")
+    p.add_argument("--gcs-local-port", type=int, metavar="P", help="GCS link local port (default 18570+i, 0 = any)")
+    p.add_argument("--api-local-port", type=int, metavar="P", help="API link local port (default 14580+i, 0 = any)")
+    p.add_argument("--link-delay-s", type=float, metavar="S", help="transport delay each way (default: delay.input_delay_s)")
+    p.add_argument("--no-zenoh", action="store_true", help="run without the zenoh monitoring plane")
+    p.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT", help="zenoh listen endpoint (repeatable)")
+    p.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT", help="zenoh connect endpoint (repeatable)")
+    p.add_argument("--status-interval", type=float, default=10.0, metavar="S", help="wall seconds between status lines")
+    p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    return p
+
+
+def resolve_config(args: Any) -> Config:
+    cfg = load_config(args.config)
+    overrides = {
+        "speed_factor": args.speed_factor,
+        "mavlink.personality": args.personality,
+        "mavlink.gcs.remote": args.gcs_udp,
+        "mavlink.api.remote": args.api_udp,
+        "mavlink.gcs.local_port": args.gcs_local_port,
+        "mavlink.api.local_port": args.api_local_port,
+        "mavlink.transport_delay_s": args.link_delay_s,
+        "zenoh.listen": args.zenoh_listen,
+        "zenoh.connect": args.zenoh_connect,
+        "zenoh.enabled": False if args.no_zenoh else None,
+    }
+    for key, value in overrides.items():
+        if value is not None:
+            cfg = with_override(cfg, key, value)
+    if args.instance < 0 or args.instance > 200:
+        raise ConfigError("--instance: must be in 0..200")
+    return cfg
+
+
+def open_links(cfg: Config, instance: int) -> tuple[UdpLink, UdpLink]:
+    """The GCS and API links with PX4 SITL's defaults for ``instance`` where the config leaves them open."""
+    m = cfg.mavlink
+    delay = cfg.delay.input_delay_s if m.transport_delay_s is None else m.transport_delay_s
+    links = []
+    for name, link_cfg, (port, remote) in (("gcs", m.gcs, px4.default_gcs_link(instance)),
+                                           ("api", m.api, px4.default_api_link(instance))):
+        local = port if link_cfg.local_port is None else link_cfg.local_port
+        target = remote if link_cfg.remote is None else parse_host_port(link_cfg.remote)
+        try:
+            links.append(UdpLink(name, "0.0.0.0", local, target, delay, m.jitter_s, m.loss, m.seed,
+                                 m.peer_timeout_s, m.max_peers))
+        except LinkError:
+            for link in links:
+                link.close()
+            raise
+        log.info("%s link: local udp port %d -> %s:%d (transport delay %.1f ms each way)",
+                 name, links[-1].local_address[1], *target, delay * 1e3)
+    return links[0], links[1]
+
+
+class Daemon:
+    """The loop: step the autopilot on schedule, service MAVLink and zenoh between steps."""
+
+    def __init__(self, cfg: Config, instance: int, *, status_interval: float = 10.0) -> None:
+        self.cfg = cfg
+        self.instance = instance
+        self.status_interval = status_interval
+        self.stop_requested = False
+        self.autopilot = Autopilot(cfg, sysid=px4.sysid_for_instance(instance))
+        gcs, api = open_links(cfg, instance)
+        self.server = MavlinkServer(cfg, self.autopilot, instance=instance, gcs=gcs, api=api)
+        self.autopilot.on_config_change = self._config_changed
+        self.plane = self._open_zenoh(cfg)
+
+    def _open_zenoh(self, cfg: Config) -> Any:
+        if not cfg.zenoh.enabled:
+            return None
+        from fcu.zenoh_bridge import ZenohBridge
+
+        return ZenohBridge.open(cfg, self.autopilot, self.server, instance=self.instance)
+
+    def _config_changed(self, cfg: Config) -> None:
+        m = cfg.mavlink
+        delay = cfg.delay.input_delay_s if m.transport_delay_s is None else m.transport_delay_s
+        for endpoint in self.server.endpoints:
+            endpoint.link.set_delay(delay, m.jitter_s, m.loss)
+
+    def run(self) -> None:
+        ap, server, plane = self.autopilot, self.server, self.plane
+        dt = ap.core.dt
+        wall0 = time.monotonic()
+        pacer = Pacer(dt, self.cfg.speed_factor, wall0)
+        self.pacer = pacer
+        fds = server.filenos()
+        next_status = wall0 + self.status_interval
+        log.info("flying: sysid %d, %.0f Hz, speed factor %g", server.sysid, 1.0 / dt, self.cfg.speed_factor)
+        try:
+            while not self.stop_requested:
+                wall = time.monotonic()
+                due = pacer.due_steps(wall)
+                for k in range(due):
+                    start = time.perf_counter()
+                    ap.step(wall)
+                    sim_t = ap.core.t
+                    for severity, text in ap.drain_events():
+                        server.statustext(severity, text, sim_t, wall)
+                        if plane is not None:
+                            plane.event(sim_t, severity, text)
+                    server.publish(sim_t, wall, time.time())
+                    if plane is not None:
+                        plane.publish(sim_t, pacer, wall)
+                    pacer.record(wall, time.perf_counter() - start)
+                    if k % IO_EVERY_STEPS == IO_EVERY_STEPS - 1 or k == due - 1:
+                        server.receive(sim_t, wall)
+                        server.process(sim_t, wall)
+                        server.flush(sim_t)
+                    wall = time.monotonic()
+                if plane is not None:
+                    plane.serve_queries()
+                if wall >= next_status:
+                    self._log_status(pacer)
+                    next_status = wall + self.status_interval
+                timeout = pacer.due_wall() - time.monotonic()
+                if timeout > 0:
+                    ready, _, _ = select.select(fds, [], [], timeout)
+                    if ready:
+                        server.receive(ap.core.t, time.monotonic())
+        finally:
+            self.close()
+
+    def _log_status(self, pacer: Pacer) -> None:
+        s = pacer.stats()
+        ap = self.autopilot
+        p = ap.core.plant
+        links = " ".join(f"{name} rx {c['rx_packets']} tx {c['tx_packets']} rej {c['rx_rejected']}"
+                         for name, c in self.server.counters().items())
+        log.info("t %.1f s | %s %s | NED (%.2f, %.2f, %.2f) | period %.3f ms jitter p50 %.3f p99 %.3f ms "
+                 "overruns %d cpu %.1f us/step | %s",
+                 ap.core.t, ap.mode, "armed" if ap.armed else "disarmed", p.x, 0.0 - p.y, 0.0 - p.z,
+                 s["period_s"] * 1e3, s["jitter_p50_s"] * 1e3, s["jitter_p99_s"] * 1e3, s["overruns"],
+                 s["cpu_per_step_s"] * 1e6, links)
+
+    def close(self) -> None:
+        if self.plane is not None:
+            self.plane.close()
+            self.plane = None
+        self.server.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level, stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = resolve_config(args)
+        daemon = Daemon(cfg, args.instance, status_interval=args.status_interval)
+    except (ConfigError, LinkError) as err:
+        return fail(PROG, str(err))
+
+    def request_stop(signum: int, frame: Any) -> None:
+        daemon.stop_requested = True
+
+    signal.signal(signal.SIGTERM, request_stop)
+    signal.signal(signal.SIGINT, request_stop)
+    daemon.run()
+    log.info("stopped at t = %.3f s", daemon.autopilot.core.t)
+    return 0
