@@ -253,6 +253,10 @@ class MavlinkConfig:
     seed: int = 0
     peer_timeout_s: float = 5.0  # wall clock: peers heard within this get telemetry
     max_peers: int = 8
+    # MAVLink 2 signing: a 32-byte key as 64 hex digits; null = unsigned links.  SETUP_SIGNING is
+    # accepted signed with the current key, or unsigned on a link named in signing_trusted_links.
+    signing_key_hex: str | None = None
+    signing_trusted_links: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.transport_delay_s is not None and self.transport_delay_s < 0:
@@ -263,6 +267,16 @@ class MavlinkConfig:
         _positive(self, "peer_timeout_s")
         if self.max_peers < 1:
             raise ConfigError("max_peers: must be >= 1")
+        if self.signing_key_hex is not None:
+            try:
+                key = bytes.fromhex(self.signing_key_hex)
+            except ValueError:
+                key = b""
+            if len(key) != 32:
+                raise ConfigError("signing_key_hex: expected 64 hexadecimal digits (a 32-byte key)")
+        for name in self.signing_trusted_links:
+            if name not in ("gcs", "api"):
+                raise ConfigError(f"signing_trusted_links: unknown link {name!r} (expected gcs or api)")
 
 
 @dataclass(frozen=True)

@@ -100,7 +100,7 @@ class Daemon:
         self.stop_requested = False
         self.autopilot = Autopilot(cfg, sysid=px4.sysid_for_instance(instance))
         gcs, api = open_links(cfg, instance)
-        self.server = MavlinkServer(cfg, self.autopilot, instance=instance, gcs=gcs, api=api)
+        self.server = MavlinkServer(cfg, self.autopilot, instance=instance, gcs=gcs, api=api, unix_t=time.time())
         self.autopilot.on_config_change = self._config_changed
         self.plane = self._open_zenoh(cfg)
 

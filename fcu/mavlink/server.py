@@ -22,6 +22,7 @@ from fcu.mavlink import outbound, px4
 from fcu.mavlink.codec import Encoder, Parser, message_name
 from fcu.mavlink.link import UdpLink
 from fcu.mavlink.params import ParamTable
+from fcu.mavlink.signing import disable_signing, enable_signing, signing_counters
 from fcu.mavlink.streams import StreamScheduler
 
 log = logging.getLogger(__name__)
@@ -55,7 +56,8 @@ class Request:
 class MavlinkServer:
     """Both links of one vehicle, px4 personality."""
 
-    def __init__(self, cfg: Config, autopilot: Autopilot, *, instance: int, gcs: UdpLink, api: UdpLink) -> None:
+    def __init__(self, cfg: Config, autopilot: Autopilot, *, instance: int, gcs: UdpLink, api: UdpLink,
+                 unix_t: float = 0.0) -> None:
         self.autopilot = autopilot
         self.sysid = px4.sysid_for_instance(instance)
         streamable = set(outbound.BUILDERS) - {"AUTOPILOT_VERSION"}
@@ -83,7 +85,22 @@ class MavlinkServer:
             "MISSION_REQUEST_LIST": self._on_mission_request_list,
             "MISSION_CLEAR_ALL": self._on_mission_clear_all,
             "MISSION_COUNT": self._on_mission_upload,
+            "SETUP_SIGNING": self._on_setup_signing,
         }
+        self.trusted_links = frozenset(cfg.mavlink.signing_trusted_links)
+        self.signing = False
+        if cfg.mavlink.signing_key_hex is not None:
+            self.set_signing_key(bytes.fromhex(cfg.mavlink.signing_key_hex), unix_t)
+
+    def set_signing_key(self, key: bytes, unix_t: float) -> None:
+        """Sign every link with ``key``; an all-zero key switches signing off (ArduPilot's convention)."""
+        self.signing = any(key)
+        for link_id, e in enumerate(self.endpoints):
+            if self.signing:
+                enable_signing(e.parser.mav, e.enc.mav, key, link_id=link_id,
+                               trusted=e.link.name in self.trusted_links, unix_s=unix_t)
+            else:
+                disable_signing(e.parser.mav, e.enc.mav)
 
     # ------------------------------------------------------------------ the loop's calls
 
@@ -143,7 +160,12 @@ class MavlinkServer:
                 e.link.send(frame, sim_t, wall_t)
 
     def counters(self) -> dict[str, dict[str, Any]]:
-        return {e.link.name: e.link.counters() for e in self.endpoints}
+        out = {}
+        for e in self.endpoints:
+            out[e.link.name] = c = e.link.counters()
+            if self.signing:
+                c.update(signing_counters(e.parser.mav))
+        return out
 
     # ------------------------------------------------------------------ dispatch
 
@@ -294,6 +316,15 @@ class MavlinkServer:
         if self._for_us(msg.target_system, msg.target_component):
             self._reply(req, outbound.mission_ack(req.endpoint.enc, req.sysid, req.compid, R.MAV_MISSION_ACCEPTED,
                                                   msg.mission_type), sim_t)
+
+    def _on_setup_signing(self, msg: Any, req: Request, sim_t: float, wall_t: float) -> None:
+        if msg.target_system not in (0, self.sysid):
+            return
+        if not (getattr(msg, "_signed", False) or req.endpoint.link.name in self.trusted_links):
+            self._reject("Signing: SETUP_SIGNING refused (untrusted link)", sim_t, wall_t)
+            return
+        self.set_signing_key(bytes(msg.secret_key), self._unix_t)
+        self.statustext(R.MAV_SEVERITY_NOTICE, "Signing on" if self.signing else "Signing off", sim_t, wall_t)
 
     def _on_mission_upload(self, msg: Any, req: Request, sim_t: float, wall_t: float) -> None:
         if self._for_us(msg.target_system, msg.target_component):
