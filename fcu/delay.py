@@ -11,17 +11,64 @@ that step, as segments ``[(duration_s, U), ...]`` that add up to the step.
   is propagated exactly under the zero-order hold (explicit integration is unstable for τ = 20 µs
   and a 1 ms step), and the plant receives the step's mean of η − u, the exact integral of the
   model's output over the step.
+
+Both keep their state in two arrays that the compiled :func:`delay_push` works on (the flight core's
+step kernel calls it): ``line`` (rows of U) and ``state`` (slots below).
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
+
+import numpy as np
+from numba import njit
 
 U4 = tuple[float, float, float, float]
 
+# state slots: the model, the step, and per model
+MODEL, DT = 0, 1
+WHOLE, FRAC, HEAD = 2, 3, 4   # transport: whole steps of delay, the remainder (s), newest row of the ring
+DECAY, MEAN = 2, 3            # Padé: e^{−2dt/τ}, and the step mean of (η − 2u) relative to its start value
+TRANSPORT, PADE = 0.0, 1.0    # values of state[MODEL]
+ETA, LAST = 0, 1              # Padé line rows: η, the last output
 
-class TransportDelay:
+
+@njit
+def delay_push(line, state, u):  # noqa: ANN001, ANN201 - compiled kernel
+    """Push the input ``u`` (4-tuple) of the step starting now.  Returns (n, (d0, U0), (d1, U1)): the
+    plant receives U0 for d0 seconds, then, if n == 2, U1 for d1 seconds."""
+    dt = state[DT]
+    if state[MODEL] == TRANSPORT:
+        # line is a ring of whole + 2 inputs; history[k] = line[(head + 1 + k) % len], history[-1] = u
+        size = line.shape[0]
+        head = (int(state[HEAD]) + 1) % size
+        state[HEAD] = head
+        for i in range(4):
+            line[head, i] = u[i]
+        older, old = line[(head + 1) % size], line[(head + 2) % size]  # history[0], history[1]
+        delayed = (old[0], old[1], old[2], old[3])
+        frac = state[FRAC]
+        if frac == 0.0:
+            return 1, (dt, delayed), (0.0, delayed)
+        return 2, (frac, (older[0], older[1], older[2], older[3])), (dt - frac, delayed)
+    eta, decay, mean = line[ETA], state[DECAY], state[MEAN]
+    for i in range(4):
+        ui = u[i]
+        target = 2.0 * ui
+        e0 = eta[i]
+        line[LAST, i] = target + (e0 - target) * mean - ui
+        eta[i] = target + (e0 - target) * decay
+    out = (line[LAST, 0], line[LAST, 1], line[LAST, 2], line[LAST, 3])
+    return 1, (dt, out), (0.0, out)
+
+
+class _Delay:
+    def push(self, u: U4) -> list[tuple[float, U4]]:
+        n, first, second = delay_push(self.line, self.state, tuple(float(v) for v in u))
+        return [first, second][:n]
+
+
+class TransportDelay(_Delay):
     """An exact delay line: output(t) = input(t − τ) for a zero-order-held input of step ``dt``."""
 
     model = "transport"
@@ -38,22 +85,17 @@ class TransportDelay:
             frac = 0.0
         self._whole = whole
         self._frac = frac
-        # history[-1] is the newest input, history[0] the one delayed by whole + 1 steps
-        self._history: deque[U4] = deque([initial] * (whole + 2), maxlen=whole + 2)
-
-    def push(self, u: U4) -> list[tuple[float, U4]]:
-        history = self._history
-        history.append(u)
-        if self._frac == 0.0:
-            return [(self.dt, history[1])]
-        return [(self._frac, history[0]), (self.dt - self._frac, history[1])]
+        # the newest input and the whole + 1 before it; all are ``initial`` before the start
+        self.line = np.array([initial] * (whole + 2), dtype=float)
+        self.state = np.array([TRANSPORT, dt, whole, frac, whole + 1], dtype=float)
 
     def last_output(self) -> U4:
         """The input the plant receives at the end of the latest step."""
-        return self._history[1]
+        row = self.line[(int(self.state[HEAD]) + 2) % self.line.shape[0]]
+        return tuple(row.tolist())
 
 
-class PadeDelay:
+class PadeDelay(_Delay):
     """First-order Padé approximation of e^{−τs}, per input channel, with exact ZOH propagation."""
 
     model = "pade"
@@ -64,26 +106,12 @@ class PadeDelay:
         self.delay_s = delay_s
         self.dt = dt
         decay = math.exp(-2.0 * dt / delay_s)
-        self._decay = decay
-        # mean over a step of (η(t) − 2u) relative to its value at the step's start
-        self._mean_factor = (1.0 - decay) * delay_s / (2.0 * dt)
-        self._eta = [2.0 * v for v in initial]  # the model's steady state for the pre-start input
-        self._last: U4 = initial
-
-    def push(self, u: U4) -> list[tuple[float, U4]]:
-        eta, decay, mean = self._eta, self._decay, self._mean_factor
-        out = []
-        for i in range(4):
-            ui = u[i]
-            target = 2.0 * ui
-            e0 = eta[i]
-            out.append(target + (e0 - target) * mean - ui)
-            eta[i] = target + (e0 - target) * decay
-        self._last = (out[0], out[1], out[2], out[3])
-        return [(self.dt, self._last)]
+        # the model's steady state for the pre-start input: η = 2u, output u
+        self.line = np.array([[2.0 * v for v in initial], list(initial)], dtype=float)
+        self.state = np.array([PADE, dt, decay, (1.0 - decay) * delay_s / (2.0 * dt)], dtype=float)
 
     def last_output(self) -> U4:
-        return self._last
+        return tuple(self.line[LAST].tolist())
 
 
 InputDelay = TransportDelay | PadeDelay

@@ -15,15 +15,20 @@ _BLOCK = 4096
 
 
 class Disturbance:
-    """Iterator of (d_px, d_py, d_pz, d_φ, d_θ, d_ψ), one 6-tuple per plant step."""
+    """Sequence of (d_px, d_py, d_pz, d_φ, d_θ, d_ψ), one per plant step.
+
+    :meth:`next` returns the next sample as a 6-tuple; :meth:`advance` returns its row in
+    ``block`` instead (the array the flight core's kernel reads; it is refilled in place).
+    """
 
     def __init__(self, cfg: DisturbanceConfig, seed: int | None = None) -> None:
         self.cfg = cfg
         self._rng = np.random.default_rng(cfg.seed if seed is None else seed)
         self._scale = np.array([cfg.position_scale_m_s2] * 3 + [cfg.attitude_scale_rad_s2] * 3)
-        self._block: list[tuple[float, ...]] = []
-        self._index = 0
-        self._zero = (0.0,) * 6
+        self._none = cfg.model == "none"
+        # model "none": one row of zeros, used for every step
+        self.block = np.zeros((1 if self._none else _BLOCK, 6))
+        self._index = self.block.shape[0]  # the first draw happens at the first step
 
     def _draw(self) -> None:
         cfg = self.cfg
@@ -34,14 +39,19 @@ class Disturbance:
             sums = self._rng.random(shape).sum(axis=2)
             if cfg.model == "zero_mean_uniform":
                 sums -= 0.5 * cfg.terms
-        self._block = [tuple(row) for row in (sums * self._scale).tolist()]
+        np.multiply(sums, self._scale, out=self.block)
         self._index = 0
 
-    def next(self) -> tuple[float, ...]:
-        if self.cfg.model == "none":
-            return self._zero
-        if self._index >= len(self._block):
+    def advance(self) -> int:
+        """The row of ``block`` that holds this step's sample."""
+        if self._none:
+            return 0
+        index = self._index
+        if index >= _BLOCK:
             self._draw()
-        sample = self._block[self._index]
-        self._index += 1
-        return sample
+            index = 0
+        self._index = index + 1
+        return index
+
+    def next(self) -> tuple[float, ...]:
+        return tuple(self.block[self.advance()].tolist())

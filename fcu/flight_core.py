@@ -2,25 +2,160 @@
 
 Pure: simulated time advances by ``dt`` per :meth:`FlightCore.step`; nothing here reads a clock or
 does I/O.  ``fcu sim`` and the ``fcu run`` daemon both drive this class.  Core frame NWU/FLU.
+
+A step is one call of the compiled kernel :func:`core_step`, which runs the pieces' own compiled
+functions (:func:`~fcu.control.cascade.cascade_update`, :func:`~fcu.delay.delay_push`,
+:func:`~fcu.mixer.allocate`, :func:`~fcu.plant.plant_step`) on their arrays in place; the Python
+objects (``plant``, ``cascade``, ``delay``, ...) read those arrays out.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba import njit
+from numba.core.dispatcher import Dispatcher
 
 from fcu.config import Config
-from fcu.control.cascade import Cascade
-from fcu.delay import make_input_delay
+from fcu.control.cascade import Cascade, cascade_update
+from fcu.delay import delay_push, make_input_delay
 from fcu.disturbance import Disturbance
-from fcu.mixer import Mixer
-from fcu.plant import make_plant
+from fcu.mixer import Mixer, allocate, rotor_thrusts
+from fcu.plant import DPX, VX, VY, VZ, X, Y, Z, body_rates, euler_and_rates, is_finite, make_plant, plant_step
 from fcu.reference import Reference
 
 U4 = tuple[float, float, float, float]
 _OFF: U4 = (0.0, 0.0, 0.0, 0.0)
+_NO_REF = Reference(0.0, 0.0, 0.0)
 # Beyond these the state is called diverged (a controller/delay mismatch, not flight).
 MAX_SPEED_M_S = 100.0
 MAX_BODY_RATE_RAD_S = 100.0
+
+# What the kernel does with the controller this step: motors off / keep the last U / run the cascade
+OFF, HOLD, UPDATE = 0, 1, 2
+# Slots of the core's output array
+U_CMD, U_APPLIED, ROTORS = 0, 4, 8  # 4 slots each
+SATURATED, SATURATION_STEPS = 12, 13
+N_OUTPUTS = 14
+# The codes the kernel returns (0: none)
+CONTROLLER_FAULT, NOT_FINITE, TOO_FAST, SPINNING = 1, 2, 3, 4
+FAULTS = {
+    CONTROLLER_FAULT: "controller output not finite",
+    NOT_FINITE: "state not finite",
+    TOO_FAST: f"state diverged: speed above {MAX_SPEED_M_S:.0f} m/s",
+    SPINNING: f"state diverged: body rate above {MAX_BODY_RATE_RAD_S:.0f} rad/s",
+}
+
+
+@njit
+def _apply(out, s, c, mixer, duration, u):  # noqa: ANN001, ANN202
+    """One segment of the step: rotor limits, then the plant for ``duration`` s; True if saturated."""
+    thrusts, applied, saturated = allocate(mixer, u[0], u[1], u[2], u[3])
+    plant_step(s, c, duration, applied[0], applied[1], applied[2], applied[3])
+    for i in range(4):
+        out[ROTORS + i] = thrusts[i]
+        out[U_APPLIED + i] = applied[i]
+    return saturated
+
+
+@njit
+def _divergence(s, c):  # noqa: ANN001, ANN202
+    """0, or the code of the first divergence found."""
+    if not is_finite(s):
+        return NOT_FINITE
+    if s[VX] * s[VX] + s[VY] * s[VY] + s[VZ] * s[VZ] > MAX_SPEED_M_S**2:
+        return TOO_FAST
+    p, q, r = body_rates(s, c)
+    if max(abs(p), abs(q), abs(r)) > MAX_BODY_RATE_RAD_S:
+        return SPINNING
+    return 0
+
+
+def _kernel_sources(fn, seen: set | None = None) -> set[str]:  # noqa: ANN001
+    """The source files of ``fn`` and of every compiled function it calls, recursively."""
+    seen = set() if seen is None else seen
+    files = {fn.__code__.co_filename}
+    for name in fn.__code__.co_names:
+        callee = fn.__globals__.get(name)
+        py_func = getattr(callee, "py_func", None)
+        if isinstance(callee, Dispatcher) and py_func not in seen:
+            seen.add(py_func)
+            files |= _kernel_sources(py_func, seen)
+    return files
+
+
+def _fingerprint(files: set[str]) -> str:
+    digest = hashlib.sha256()
+    for path in sorted(files):
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+def _make_core_step():  # noqa: ANN202
+    """The kernel :func:`core_step`, compiled with numba's on-disk cache (``__pycache__``).
+
+    Only this entry point is cached; the functions it calls are compiled with it (not cached on
+    their own), so the cached machine code holds all of them.  numba checks only the cached
+    function's own file for changes, so ``sources``, the hash of every source file involved, is a
+    closure variable of the kernel, which numba puts in the cache key: an edit anywhere recompiles.
+    """
+    sources = None  # set below, before the first compile
+
+    def core_step(mode, row, s, c, reg, par, line, delay_state, mixer, disturbances, out,  # noqa: ANN001, ANN202
+                  px, py, pz, vx, vy, vz, ax, ay, az, yaw, yaw_rate):
+        """One plant step of the flight core on its arrays: plant state ``s`` and constants ``c``,
+        cascade ``reg``/``par``, delay ``line``/``delay_state``, ``mixer`` parameters, this step's
+        disturbance ``disturbances[row]``, outputs ``out``; the reference (p, ṗ, p̈, ψ, ψ̇) as floats.
+        Returns 0 or a fault code."""
+        sources  # noqa: B018 - the closure variable that keys the compile cache, see above
+        fault = 0
+        if mode == UPDATE:
+            roll, pitch, psi, droll, dpitch, dpsi = euler_and_rates(s, c)
+            u = cascade_update(reg, par, (s[X], s[Y], s[Z]), (s[VX], s[VY], s[VZ]), (roll, pitch, psi),
+                               (droll, dpitch, dpsi), (px, py, pz), (vx, vy, vz), (ax, ay, az), yaw)
+            if not math.isfinite(u[0] + u[1] + u[2] + u[3]):
+                fault = CONTROLLER_FAULT
+                u = (0.0, 0.0, 0.0, 0.0)
+            for i in range(4):
+                out[U_CMD + i] = u[i]
+        elif mode == OFF:
+            out[U_CMD:U_CMD + 4] = 0.0
+        for i in range(6):
+            s[DPX + i] = disturbances[row, i]
+        n, first, second = delay_push(line, delay_state, (out[U_CMD], out[U_CMD + 1], out[U_CMD + 2], out[U_CMD + 3]))
+        saturated = _apply(out, s, c, mixer, first[0], first[1])
+        if n == 2:
+            saturated = _apply(out, s, c, mixer, second[0], second[1]) or saturated
+        out[SATURATED] = 1.0 if saturated else 0.0
+        if saturated:
+            out[SATURATION_STEPS] += 1.0
+        if fault == 0:
+            fault = _divergence(s, c)
+        return fault
+
+    sources = _fingerprint(_kernel_sources(core_step))
+    return njit(cache=True)(core_step)
+
+
+core_step = _make_core_step()
+
+
+def compile_kernel() -> None:
+    """Compile :func:`core_step`, or load it from the cache (~0.1 s; ~4 s to compile from cold),
+    then stop compiling: a reference given as ints is converted rather than compiled for anew.
+
+    :class:`FlightCore` calls it; a daemon can call it earlier (e.g. in a thread) to take the
+    first-run compile off its critical path.
+    """
+    if not isinstance(core_step, Dispatcher) or core_step.signatures:
+        return  # NUMBA_DISABLE_JIT, or done
+    vec, mat, f8, i8 = numba.float64[::1], numba.float64[:, ::1], numba.float64, numba.int64
+    core_step.compile((i8, i8, vec, vec, mat, vec, mat, vec, vec, mat, vec) + (f8,) * 11)
+    core_step.disable_compile()
 
 
 class FlightCore:
@@ -41,6 +176,7 @@ class FlightCore:
         seed: int | None = None,
         airborne: bool = False,
     ) -> None:
+        compile_kernel()
         self.cfg = cfg
         self.dt = 1.0 / cfg.rates.plant_hz
         self.control_every = round(cfg.rates.plant_hz / cfg.rates.control_hz)
@@ -51,14 +187,30 @@ class FlightCore:
         self.mixer = Mixer(cfg.vehicle)
         self.cascade = Cascade(cfg, self.dt * self.control_every)
         hover: U4 = (cfg.vehicle.mass_kg * cfg.vehicle.gravity_m_s2, 0.0, 0.0, 0.0)
-        self.u_cmd: U4 = hover if airborne else _OFF
-        self.delay = make_input_delay(cfg.delay.model, cfg.delay.input_delay_s, self.dt, self.u_cmd)
-        self.u_applied: U4 = self.u_cmd
-        self.rotor_thrusts = self.mixer.rotor_thrusts(*self.u_cmd)
-        self.saturated = False
-        self.saturation_steps = 0
+        u_cmd = hover if airborne else _OFF
+        self.delay = make_input_delay(cfg.delay.model, cfg.delay.input_delay_s, self.dt, u_cmd)
+        self.outputs = np.zeros(N_OUTPUTS)
+        self.outputs[U_CMD:U_CMD + 4] = u_cmd
+        self.outputs[U_APPLIED:U_APPLIED + 4] = u_cmd
+        # (interpreted: a compiled call from Python here would compile it anew in every process)
+        self.outputs[ROTORS:ROTORS + 4] = getattr(rotor_thrusts, "py_func", rotor_thrusts)(self.mixer.params, *u_cmd)
         self.engaged = False
         self.fault: str | None = None
+        self._bind()
+
+    def _bind(self) -> None:
+        """The arrays :func:`core_step` works on, in its order (again after :meth:`configure`)."""
+        self._arrays = (self.plant.state, self.plant.constants, self.cascade.registers, self.cascade.params,
+                        self.delay.line, self.delay.state, self.mixer.params, self.disturbance.block, self.outputs)
+
+    def _out(self, slot: int) -> U4:
+        return tuple(self.outputs[slot:slot + 4].tolist())
+
+    u_cmd = property(lambda self: self._out(U_CMD), doc="U as the controller commands it")
+    u_applied = property(lambda self: self._out(U_APPLIED), doc="U the plant received (delayed, limited)")
+    rotor_thrusts = property(lambda self: self._out(ROTORS), doc="rotor thrusts T1..T4, N")
+    saturated = property(lambda self: self.outputs.item(SATURATED) != 0.0, doc="rotor limits acted in the last step")
+    saturation_steps = property(lambda self: int(self.outputs[SATURATION_STEPS]), doc="steps with saturation")
 
     @property
     def guard_activations(self) -> int:
@@ -71,51 +223,28 @@ class FlightCore:
         self.mixer = Mixer(cfg.vehicle)
         if (cfg.delay.model, cfg.delay.input_delay_s) != (self.delay.model, self.delay.delay_s):
             self.delay = make_input_delay(cfg.delay.model, cfg.delay.input_delay_s, self.dt, self.delay.last_output())
+        self._bind()
 
     def step(self, ref: Reference | None) -> None:
         """Advance one plant step.  ``ref`` None = motors off (disarmed, or armed idle on the ground)."""
-        plant = self.plant
         if ref is None:
             self.engaged = False
-            self.u_cmd = _OFF
-        elif self.steps % self.control_every == 0 or not self.engaged:
-            roll, pitch, yaw, droll, dpitch, dyaw = plant.euler_and_rates()
-            if not self.engaged:
-                self.cascade.reset((roll, pitch, yaw))
-                self.engaged = True
-            u = self.cascade.update(
-                (plant.x, plant.y, plant.z), (plant.vx, plant.vy, plant.vz),
-                (roll, pitch, yaw), (droll, dpitch, dyaw), ref,
-            )
-            if math.isfinite(u[0] + u[1] + u[2] + u[3]):
-                self.u_cmd = u
-            else:
-                self.fault = "controller output not finite"
+            mode, ref = OFF, _NO_REF
+        elif not self.engaged:
+            self.cascade.reset(self.plant.euler())
+            self.engaged = True
+            mode = UPDATE
+        else:
+            mode = UPDATE if self.steps % self.control_every == 0 else HOLD
+        fault = core_step(mode, self.disturbance.advance(), *self._arrays, *ref)
+        if fault:
+            if fault == CONTROLLER_FAULT:
+                self.fault = FAULTS[fault]
                 self.engaged = False
-                self.u_cmd = _OFF
-        plant.set_disturbance(*self.disturbance.next())
-        saturated = False
-        for duration, u in self.delay.push(self.u_cmd):
-            thrusts, applied, sat = self.mixer.allocate(*u)
-            plant.step(duration, *applied)
-            saturated |= sat
-        self.rotor_thrusts, self.u_applied, self.saturated = thrusts, applied, saturated
-        self.saturation_steps += saturated
+            elif self.fault is None:
+                self.fault = FAULTS[fault]
         self.steps += 1
         self.t = self.steps * self.dt
-        if self.fault is None:
-            self.fault = self._divergence()
-
-    def _divergence(self) -> str | None:
-        p = self.plant
-        if not p.is_finite():
-            return "state not finite"
-        if p.vx * p.vx + p.vy * p.vy + p.vz * p.vz > MAX_SPEED_M_S**2:
-            return f"state diverged: speed above {MAX_SPEED_M_S:.0f} m/s"
-        rates = p.body_rates()
-        if max(abs(rates[0]), abs(rates[1]), abs(rates[2])) > MAX_BODY_RATE_RAD_S:
-            return f"state diverged: body rate above {MAX_BODY_RATE_RAD_S:.0f} rad/s"
-        return None
 
     def clear_fault(self) -> None:
         """Acknowledge a fault (the caller has acted on it); the controller re-engages from scratch."""

@@ -6,11 +6,60 @@ Rotor thrust T_i = k_t ω_i² (N).  With the Bouabdallah/Labbadi numbering (EQUA
     U_φ = l (T4 − T2)
     U_θ = l (T3 − T1)
     U_ψ = (k_w / k_t) (−T1 + T2 − T3 + T4)
+
+The functions are compiled (the flight core's step kernel calls them) on a parameter vector
+(slots ``ARM``, ``YAW_RATIO``, ``T_MIN``, ``T_MAX``; no limit is ∓inf); :class:`Mixer` wraps them.
 """
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+from numba import njit
+
 from fcu.config import VehicleConfig
+
+ARM, YAW_RATIO, T_MIN, T_MAX = range(4)
+
+
+@njit
+def rotor_thrusts(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - compiled kernel
+    """Inverse of eq. (3): the rotor thrusts (N) that produce U exactly (may be negative: infeasible)."""
+    a = 0.25 * ut
+    b = 0.5 * uphi / par[ARM]
+    c = 0.5 * utheta / par[ARM]
+    d = 0.25 * upsi / par[YAW_RATIO]
+    return a - c - d, a - b + d, a + c - d, a + b + d
+
+
+@njit
+def rotor_inputs(par, t1, t2, t3, t4):  # noqa: ANN001, ANN201 - compiled kernel
+    """Eq. (3): rotor thrusts (N) -> U = (U_T, U_φ, U_θ, U_ψ)."""
+    return (
+        t1 + t2 + t3 + t4,
+        par[ARM] * (t4 - t2),
+        par[ARM] * (t3 - t1),
+        par[YAW_RATIO] * (-t1 + t2 - t3 + t4),
+    )
+
+
+@njit
+def allocate(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - compiled kernel
+    """(rotor thrusts within limits, U actually produced, saturated?); see :meth:`Mixer.allocate`."""
+    thrusts = rotor_thrusts(par, ut, uphi, utheta, upsi)
+    lo, hi = par[T_MIN], par[T_MAX]
+    if lo <= min(thrusts) and max(thrusts) <= hi:
+        return thrusts, (ut, uphi, utheta, upsi), False
+    mean = 0.25 * ut
+    d1, d2, d3, d4 = thrusts[0] - mean, thrusts[1] - mean, thrusts[2] - mean, thrusts[3] - mean
+    spread = max(d1, d2, d3, d4) - min(d1, d2, d3, d4)
+    if spread > hi - lo:
+        scale = (hi - lo) / spread
+        d1, d2, d3, d4 = scale * d1, scale * d2, scale * d3, scale * d4
+    mean = min(max(mean, lo - min(d1, d2, d3, d4)), hi - max(d1, d2, d3, d4))
+    clipped = (mean + d1, mean + d2, mean + d3, mean + d4)
+    return clipped, rotor_inputs(par, clipped[0], clipped[1], clipped[2], clipped[3]), True
 
 
 class Mixer:
@@ -21,23 +70,17 @@ class Mixer:
         self.yaw_ratio = vehicle.yaw_coeff / vehicle.thrust_coeff
         self.t_min = vehicle.rotor_thrust_min_N
         self.t_max = vehicle.rotor_thrust_max_N
+        self.params = np.array([self.arm, self.yaw_ratio,
+                                -math.inf if self.t_min is None else self.t_min,
+                                math.inf if self.t_max is None else self.t_max], dtype=float)
 
     def rotor_thrusts(self, ut: float, uphi: float, utheta: float, upsi: float) -> tuple[float, float, float, float]:
         """Inverse of eq. (3): the rotor thrusts (N) that produce U exactly (may be negative: infeasible)."""
-        a = 0.25 * ut
-        b = 0.5 * uphi / self.arm
-        c = 0.5 * utheta / self.arm
-        d = 0.25 * upsi / self.yaw_ratio
-        return a - c - d, a - b + d, a + c - d, a + b + d
+        return rotor_thrusts(self.params, float(ut), float(uphi), float(utheta), float(upsi))
 
     def inputs(self, t1: float, t2: float, t3: float, t4: float) -> tuple[float, float, float, float]:
         """Eq. (3): rotor thrusts (N) -> U = (U_T, U_φ, U_θ, U_ψ)."""
-        return (
-            t1 + t2 + t3 + t4,
-            self.arm * (t4 - t2),
-            self.arm * (t3 - t1),
-            self.yaw_ratio * (-t1 + t2 - t3 + t4),
-        )
+        return rotor_inputs(self.params, float(t1), float(t2), float(t3), float(t4))
 
     def allocate(self, ut: float, uphi: float, utheta: float, upsi: float) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float], bool]:
         """(rotor thrusts within limits, U actually produced, saturated?).  Without limits U passes unchanged.
@@ -46,17 +89,4 @@ class Mixer:
         its range, the collective thrust is shifted first; only if the torque demand alone spans more
         than the rotor range are the torques scaled down.
         """
-        thrusts = self.rotor_thrusts(ut, uphi, utheta, upsi)
-        lo = float("-inf") if self.t_min is None else self.t_min
-        hi = float("inf") if self.t_max is None else self.t_max
-        if lo <= min(thrusts) and max(thrusts) <= hi:
-            return thrusts, (ut, uphi, utheta, upsi), False
-        mean = 0.25 * ut
-        deltas = [t - mean for t in thrusts]
-        spread = max(deltas) - min(deltas)
-        if spread > hi - lo:
-            scale = (hi - lo) / spread
-            deltas = [scale * d for d in deltas]
-        mean = min(max(mean, lo - min(deltas)), hi - max(deltas))
-        clipped = tuple(mean + d for d in deltas)
-        return clipped, self.inputs(*clipped), True
+        return allocate(self.params, float(ut), float(uphi), float(utheta), float(upsi))

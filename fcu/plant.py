@@ -13,209 +13,315 @@ step (zero-order hold), as are the disturbances d_p (m/s², world) and d_Θ (rad
 The ground is the plane z = 0: the vehicle never goes below it and does not bounce; while its
 thrust cannot lift it, it rests there level (on its legs) with zero velocity, and ``landed`` is true.
 
-Everything is plain floats: on 3-vectors they are ~30x faster than numpy arrays.
+The state is one float array (slots below) and the constants another; the compiled
+:func:`plant_step` advances either model (the flight core's step kernel calls it), and the classes
+read the slots out as attributes (``x``, ``vz``, ``qw``, ``roll``, ...).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
+from fcu import frames
 from fcu.config import VehicleConfig
-from fcu.frames import body_rates_to_euler_rates, euler_to_quaternion, quaternion_to_euler
+
+# State slots.  Position and velocity (NWU), then the attitude of the model, ground contact, and the
+# disturbances held over the next step.
+X, Y, Z, VX, VY, VZ = range(6)
+QW, QX, QY, QZ, WX, WY, WZ = range(6, 13)              # RigidBodyPlant: quaternion, body rates (FLU)
+ROLL, PITCH, YAW, DROLL, DPITCH, DYAW = range(6, 12)   # EulerPlant: ZYX angles and their rates
+LANDED = 13                                            # 1.0 while resting on the ground
+DPX, DPY, DPZ, DTX, DTY, DTZ = range(14, 20)           # d_p (m/s²), d_Θ (rad/s²)
+N_STATE = 20
+# Constant slots: 1/m, K/m, the gyroscopic and friction terms of ω̇ (divided by J), 1/J, g, the model.
+INV_M, KX, KY, KZ = range(4)
+GX, GY, GZ = range(4, 7)   # (J_y − J_z)/J_x, (J_z − J_x)/J_y, (J_x − J_y)/J_z
+FX, FY, FZ = range(7, 10)  # K_φ/J_x, K_θ/J_y, K_ψ/J_z
+IX, IY, IZ = range(10, 13)
+GRAVITY, MODEL = 13, 14
+N_CONSTANTS = 15
+RIGID_BODY, EULER = 0.0, 1.0  # values of constants[MODEL]
+
+_quaternion_to_euler = njit(frames.quaternion_to_euler)
+_body_rates_to_euler_rates = njit(frames.body_rates_to_euler_rates)
+
+
+@njit
+def _ground(s, vertical_accel):  # noqa: ANN001, ANN202
+    """Clamp to z >= 0 without bounce; True when the vehicle rests on the ground."""
+    if s[Z] > 0.0:
+        return False
+    s[Z] = 0.0
+    if s[VZ] < 0.0:
+        s[VZ] = 0.0
+    if vertical_accel > 0.0:
+        return False
+    s[VX] = s[VY] = s[VZ] = 0.0
+    return True
+
+
+@njit
+def _forcing(s, c, thrust, tx, ty, tz):  # noqa: ANN001, ANN202
+    """What is constant over a step: (U_T/m, d_p − g ẑ, J⁻¹U_Θ + d_Θ) as a 7-tuple."""
+    return (thrust * c[INV_M], s[DPX], s[DPY], s[DPZ] - c[GRAVITY],
+            tx * c[IX] + s[DTX], ty * c[IY] + s[DTY], tz * c[IZ] + s[DTZ])
+
+
+@njit
+def _rigid_body_slopes(c, f, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz):  # noqa: ANN001, ANN202
+    """(v̇, q̇, ω̇) of the rigid body for the step's forcing ``f`` (see :func:`_forcing`)."""
+    a, dpx, dpy, dpz, ax0, ay0, az0 = f
+    ta = 2.0 * a
+    return (
+        ta * (qx * qz + qw * qy) - c[KX] * vx + dpx,
+        ta * (qy * qz - qw * qx) - c[KY] * vy + dpy,
+        a * (1.0 - 2.0 * (qx * qx + qy * qy)) - c[KZ] * vz + dpz,
+        -0.5 * (qx * wx + qy * wy + qz * wz),
+        0.5 * (qw * wx + qy * wz - qz * wy),
+        0.5 * (qw * wy - qx * wz + qz * wx),
+        0.5 * (qw * wz + qx * wy - qy * wx),
+        c[GX] * wy * wz - c[FX] * wx + ax0,
+        c[GY] * wx * wz - c[FY] * wy + ay0,
+        c[GZ] * wx * wy - c[FZ] * wz + az0,
+    )
+
+
+@njit
+def _euler_slopes(c, f, vx, vy, vz, ph, th, ps, dph, dth, dps):  # noqa: ANN001, ANN202
+    """(v̇, Θ̇, Θ̈) of the paper's eq. (4) for the step's forcing ``f``."""
+    a, dpx, dpy, dpz, ax0, ay0, az0 = f
+    cph, sph, cth, sth, cps, sps = math.cos(ph), math.sin(ph), math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
+    return (
+        a * (cph * sth * cps + sph * sps) - c[KX] * vx + dpx,
+        a * (cph * sth * sps - sph * cps) - c[KY] * vy + dpy,
+        a * cph * cth - c[KZ] * vz + dpz,
+        dph, dth, dps,
+        c[GX] * dth * dps - c[FX] * dph + ax0,
+        c[GY] * dph * dps - c[FY] * dth + ay0,
+        c[GZ] * dph * dth - c[FZ] * dps + az0,
+    )
+
+
+@njit
+def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled kernel
+    """Advance the rigid body by h seconds with U = (thrust, tx, ty, tz) held constant (classical RK4)."""
+    f = _forcing(s, c, thrust, tx, ty, tz)
+    vx, vy, vz = s[VX], s[VY], s[VZ]
+    qw, qx, qy, qz = s[QW], s[QX], s[QY], s[QZ]
+    wx, wy, wz = s[WX], s[WY], s[WZ]
+    hh = 0.5 * h
+    k1 = _rigid_body_slopes(c, f, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)
+    k2 = _rigid_body_slopes(c, f, vx + hh * k1[0], vy + hh * k1[1], vz + hh * k1[2], qw + hh * k1[3], qx + hh * k1[4],
+                            qy + hh * k1[5], qz + hh * k1[6], wx + hh * k1[7], wy + hh * k1[8], wz + hh * k1[9])
+    k3 = _rigid_body_slopes(c, f, vx + hh * k2[0], vy + hh * k2[1], vz + hh * k2[2], qw + hh * k2[3], qx + hh * k2[4],
+                            qy + hh * k2[5], qz + hh * k2[6], wx + hh * k2[7], wy + hh * k2[8], wz + hh * k2[9])
+    k4 = _rigid_body_slopes(c, f, vx + h * k3[0], vy + h * k3[1], vz + h * k3[2], qw + h * k3[3], qx + h * k3[4],
+                            qy + h * k3[5], qz + h * k3[6], wx + h * k3[7], wy + h * k3[8], wz + h * k3[9])
+    h6 = h / 6.0
+    # ṗ = v, so the position increment of RK4 is h·(v + h/6·(k1 + k2 + k3)) on the velocity slopes
+    s[X] += h * (vx + h6 * (k1[0] + k2[0] + k3[0]))
+    s[Y] += h * (vy + h6 * (k1[1] + k2[1] + k3[1]))
+    s[Z] += h * (vz + h6 * (k1[2] + k2[2] + k3[2]))
+    s[VX] = vx + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+    s[VY] = vy + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+    s[VZ] = vz + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+    qw += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+    qx += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+    qy += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+    qz += h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+    n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw, qx, qy, qz = qw * n, qx * n, qy * n, qz * n
+    s[WX] = wx + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+    s[WY] = wy + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+    s[WZ] = wz + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
+    landed = _ground(s, f[0] * (1.0 - 2.0 * (qx * qx + qy * qy)) + f[3])
+    if landed:
+        # resting on its legs: level, not rotating, heading kept
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        qw, qx, qy, qz = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
+        s[WX] = s[WY] = s[WZ] = 0.0
+    s[QW], s[QX], s[QY], s[QZ] = qw, qx, qy, qz
+    s[LANDED] = 1.0 if landed else 0.0
+
+
+@njit
+def euler_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled kernel
+    """Advance the paper's Euler-angle model by h seconds with U held constant (classical RK4)."""
+    f = _forcing(s, c, thrust, tx, ty, tz)
+    vx, vy, vz = s[VX], s[VY], s[VZ]
+    ph, th, ps, dph, dth, dps = s[ROLL], s[PITCH], s[YAW], s[DROLL], s[DPITCH], s[DYAW]
+    hh = 0.5 * h
+    k1 = _euler_slopes(c, f, vx, vy, vz, ph, th, ps, dph, dth, dps)
+    k2 = _euler_slopes(c, f, vx + hh * k1[0], vy + hh * k1[1], vz + hh * k1[2], ph + hh * k1[3], th + hh * k1[4],
+                       ps + hh * k1[5], dph + hh * k1[6], dth + hh * k1[7], dps + hh * k1[8])
+    k3 = _euler_slopes(c, f, vx + hh * k2[0], vy + hh * k2[1], vz + hh * k2[2], ph + hh * k2[3], th + hh * k2[4],
+                       ps + hh * k2[5], dph + hh * k2[6], dth + hh * k2[7], dps + hh * k2[8])
+    k4 = _euler_slopes(c, f, vx + h * k3[0], vy + h * k3[1], vz + h * k3[2], ph + h * k3[3], th + h * k3[4],
+                       ps + h * k3[5], dph + h * k3[6], dth + h * k3[7], dps + h * k3[8])
+    h6 = h / 6.0
+    s[X] += h * (vx + h6 * (k1[0] + k2[0] + k3[0]))
+    s[Y] += h * (vy + h6 * (k1[1] + k2[1] + k3[1]))
+    s[Z] += h * (vz + h6 * (k1[2] + k2[2] + k3[2]))
+    # slots VX..DYAW are consecutive: velocity, angles, angle rates
+    for i in range(9):
+        s[VX + i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    landed = _ground(s, f[0] * math.cos(s[ROLL]) * math.cos(s[PITCH]) + f[3])
+    if landed:
+        s[ROLL] = s[PITCH] = 0.0
+        s[DROLL] = s[DPITCH] = s[DYAW] = 0.0
+    s[LANDED] = 1.0 if landed else 0.0
+
+
+@njit
+def plant_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled kernel
+    """Advance the model that ``c[MODEL]`` names by h seconds with U held constant."""
+    if c[MODEL] == RIGID_BODY:
+        rigid_body_step(s, c, h, thrust, tx, ty, tz)
+    else:
+        euler_step(s, c, h, thrust, tx, ty, tz)
+
+
+@njit
+def euler_and_rates(s, c):  # noqa: ANN001, ANN201 - compiled kernel
+    """(φ, θ, ψ, φ̇, θ̇, ψ̇): the attitude the paper's controller feeds back."""
+    if c[MODEL] == EULER:
+        return s[ROLL], s[PITCH], s[YAW], s[DROLL], s[DPITCH], s[DYAW]
+    roll, pitch, yaw = _quaternion_to_euler(s[QW], s[QX], s[QY], s[QZ])
+    droll, dpitch, dyaw = _body_rates_to_euler_rates(roll, pitch, s[WX], s[WY], s[WZ])
+    return roll, pitch, yaw, droll, dpitch, dyaw
+
+
+@njit
+def body_rates(s, c):  # noqa: ANN001, ANN201 - compiled kernel
+    """ω (rigid body, FLU) or Θ̇ (the Euler model's own reading, EQUATIONS A6), rad/s."""
+    if c[MODEL] == EULER:
+        return s[DROLL], s[DPITCH], s[DYAW]
+    return s[WX], s[WY], s[WZ]
+
+
+@njit
+def is_finite(s):  # noqa: ANN001, ANN201 - compiled kernel
+    """Position, velocity and attitude all finite (both models use the slots up to WZ/DYAW)."""
+    total = 0.0
+    for i in range(X, WZ + 1):
+        total += s[i]
+    return math.isfinite(total)
+
+
+def _slot(index: int, doc: str) -> property:
+    def get(self: _PlantBase) -> float:
+        return self.state.item(index)
+
+    def put(self: _PlantBase, value: float) -> None:
+        self.state[index] = value
+
+    return property(get, put, doc=doc)
 
 
 class _PlantBase:
     """Translational state, the vehicle constants, disturbances and ground contact."""
 
+    model = RIGID_BODY
+
     def __init__(self, vehicle: VehicleConfig, position: tuple[float, float, float]) -> None:
         self.vehicle = vehicle
         m = vehicle.mass_kg
-        self._inv_m = 1.0 / m
-        self._kx, self._ky, self._kz = (k / m for k in vehicle.drag_N_s_per_m)
         jx, jy, jz = vehicle.inertia_kg_m2
         fx, fy, fz = vehicle.rotational_friction_N_m_s_per_rad
+        c = np.zeros(N_CONSTANTS)
+        c[INV_M] = 1.0 / m
+        c[KX:KZ + 1] = [k / m for k in vehicle.drag_N_s_per_m]
         # f(Θ̇) of eq. (4) / the gyroscopic term of ω × Jω, divided by the inertia
-        self._gx, self._gy, self._gz = (jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz
-        self._fx, self._fy, self._fz = fx / jx, fy / jy, fz / jz
-        self._ix, self._iy, self._iz = 1.0 / jx, 1.0 / jy, 1.0 / jz
-        self._g = vehicle.gravity_m_s2
-        self.x, self.y, self.z = position
-        self.vx = self.vy = self.vz = 0.0
-        self.landed = self.z <= 0.0
-        # disturbances d_p (world, m/s²) and d_Θ (rad/s²), held over the next step
-        self.dpx = self.dpy = self.dpz = 0.0
-        self.dtx = self.dty = self.dtz = 0.0
+        c[GX:GZ + 1] = (jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz
+        c[FX:FZ + 1] = fx / jx, fy / jy, fz / jz
+        c[IX:IZ + 1] = 1.0 / jx, 1.0 / jy, 1.0 / jz
+        c[GRAVITY] = vehicle.gravity_m_s2
+        c[MODEL] = self.model
+        self.constants = c
+        self.state = np.zeros(N_STATE)
+        self.state[X:Z + 1] = position
+        self.state[LANDED] = self.state[Z] <= 0.0
+
+    x, y, z = _slot(X, "m, NWU"), _slot(Y, "m, NWU"), _slot(Z, "m, NWU (up)")
+    vx, vy, vz = _slot(VX, "m/s"), _slot(VY, "m/s"), _slot(VZ, "m/s")
+    dpx, dpy, dpz = _slot(DPX, "m/s²"), _slot(DPY, "m/s²"), _slot(DPZ, "m/s²")
+    dtx, dty, dtz = _slot(DTX, "rad/s²"), _slot(DTY, "rad/s²"), _slot(DTZ, "rad/s²")
+
+    @property
+    def landed(self) -> bool:
+        return self.state.item(LANDED) != 0.0
+
+    @landed.setter
+    def landed(self, value: bool) -> None:
+        self.state[LANDED] = 1.0 if value else 0.0
 
     def set_disturbance(self, dpx: float, dpy: float, dpz: float, dtx: float, dty: float, dtz: float) -> None:
-        self.dpx, self.dpy, self.dpz, self.dtx, self.dty, self.dtz = dpx, dpy, dpz, dtx, dty, dtz
-
-    def _ground(self, vertical_accel: float) -> bool:
-        """Clamp to z >= 0 without bounce; True when the vehicle rests on the ground."""
-        if self.z > 0.0:
-            return False
-        self.z = 0.0
-        if self.vz < 0.0:
-            self.vz = 0.0
-        if vertical_accel > 0.0:
-            return False
-        self.vx = self.vy = self.vz = 0.0
-        return True
+        self.state[DPX:DTZ + 1] = dpx, dpy, dpz, dtx, dty, dtz
 
     def is_finite(self) -> bool:
-        return math.isfinite(self.x + self.y + self.z + self.vx + self.vy + self.vz + self._attitude_sum())
+        return math.isfinite(sum(self.state[X:WZ + 1].tolist()))
 
-    def _attitude_sum(self) -> float:
-        raise NotImplementedError
+    def step(self, h: float, thrust: float, tx: float, ty: float, tz: float) -> None:
+        """Advance by h seconds with U = (thrust, tx, ty, tz) held constant (classical RK4)."""
+        plant_step(self.state, self.constants, float(h), float(thrust), float(tx), float(ty), float(tz))
 
 
 class RigidBodyPlant(_PlantBase):
     """6-DOF rigid body: quaternion attitude (body FLU -> world NWU) and body rates (rad/s, FLU)."""
 
+    model = RIGID_BODY
+
     def __init__(self, vehicle: VehicleConfig, position: tuple[float, float, float] = (0.0, 0.0, 0.0), yaw: float = 0.0) -> None:
         super().__init__(vehicle, position)
-        self.qw, self.qx, self.qy, self.qz = euler_to_quaternion(0.0, 0.0, yaw)
-        self.wx = self.wy = self.wz = 0.0
+        self.state[QW:QZ + 1] = frames.euler_to_quaternion(0.0, 0.0, yaw)
 
-    def _attitude_sum(self) -> float:
-        return self.qw + self.qx + self.qy + self.qz + self.wx + self.wy + self.wz
+    qw, qx, qy, qz = _slot(QW, ""), _slot(QX, ""), _slot(QY, ""), _slot(QZ, "")
+    wx, wy, wz = _slot(WX, "rad/s, FLU"), _slot(WY, "rad/s, FLU"), _slot(WZ, "rad/s, FLU")
 
     def euler(self) -> tuple[float, float, float]:
         """ZYX Euler angles (roll, pitch, yaw) in rad, NWU/FLU."""
-        return quaternion_to_euler(self.qw, self.qx, self.qy, self.qz)
+        return frames.quaternion_to_euler(*self.state[QW:QZ + 1].tolist())
 
     def euler_and_rates(self) -> tuple[float, float, float, float, float, float]:
         """(φ, θ, ψ, φ̇, θ̇, ψ̇): the attitude the paper's controller feeds back."""
-        roll, pitch, yaw = quaternion_to_euler(self.qw, self.qx, self.qy, self.qz)
-        droll, dpitch, dyaw = body_rates_to_euler_rates(roll, pitch, self.wx, self.wy, self.wz)
+        qw, qx, qy, qz, wx, wy, wz = self.state[QW:WZ + 1].tolist()
+        roll, pitch, yaw = frames.quaternion_to_euler(qw, qx, qy, qz)
+        droll, dpitch, dyaw = frames.body_rates_to_euler_rates(roll, pitch, wx, wy, wz)
         return roll, pitch, yaw, droll, dpitch, dyaw
 
     def quaternion(self) -> tuple[float, float, float, float]:
-        return self.qw, self.qx, self.qy, self.qz
+        return tuple(self.state[QW:QZ + 1].tolist())
 
     def body_rates(self) -> tuple[float, float, float]:
-        return self.wx, self.wy, self.wz
-
-    def step(self, h: float, thrust: float, tx: float, ty: float, tz: float) -> None:
-        """Advance by h seconds with U = (thrust, tx, ty, tz) held constant (classical RK4)."""
-        im, kx, ky, kz, g = self._inv_m, self._kx, self._ky, self._kz, self._g
-        gx, gy, gz, fx, fy, fz = self._gx, self._gy, self._gz, self._fx, self._fy, self._fz
-        ax0, ay0, az0 = tx * self._ix + self.dtx, ty * self._iy + self.dty, tz * self._iz + self.dtz
-        dpx, dpy, dpz = self.dpx, self.dpy, self.dpz - g
-        a = thrust * im
-
-        def deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz):  # noqa: ANN001, ANN202 - hot path
-            ta = 2.0 * a
-            return (
-                ta * (qx * qz + qw * qy) - kx * vx + dpx,
-                ta * (qy * qz - qw * qx) - ky * vy + dpy,
-                a * (1.0 - 2.0 * (qx * qx + qy * qy)) - kz * vz + dpz,
-                -0.5 * (qx * wx + qy * wy + qz * wz),
-                0.5 * (qw * wx + qy * wz - qz * wy),
-                0.5 * (qw * wy - qx * wz + qz * wx),
-                0.5 * (qw * wz + qx * wy - qy * wx),
-                gx * wy * wz - fx * wx + ax0,
-                gy * wx * wz - fy * wy + ay0,
-                gz * wx * wy - fz * wz + az0,
-            )
-
-        vx, vy, vz = self.vx, self.vy, self.vz
-        qw, qx, qy, qz = self.qw, self.qx, self.qy, self.qz
-        wx, wy, wz = self.wx, self.wy, self.wz
-        hh = 0.5 * h
-        k1 = deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)
-        k2 = deriv(vx + hh * k1[0], vy + hh * k1[1], vz + hh * k1[2], qw + hh * k1[3], qx + hh * k1[4],
-                   qy + hh * k1[5], qz + hh * k1[6], wx + hh * k1[7], wy + hh * k1[8], wz + hh * k1[9])
-        k3 = deriv(vx + hh * k2[0], vy + hh * k2[1], vz + hh * k2[2], qw + hh * k2[3], qx + hh * k2[4],
-                   qy + hh * k2[5], qz + hh * k2[6], wx + hh * k2[7], wy + hh * k2[8], wz + hh * k2[9])
-        k4 = deriv(vx + h * k3[0], vy + h * k3[1], vz + h * k3[2], qw + h * k3[3], qx + h * k3[4],
-                   qy + h * k3[5], qz + h * k3[6], wx + h * k3[7], wy + h * k3[8], wz + h * k3[9])
-        h6 = h / 6.0
-        # ṗ = v, so the position increment of RK4 is h·(v + h/6·(k1 + k2 + k3)) on the velocity slopes
-        self.x += h * (vx + h6 * (k1[0] + k2[0] + k3[0]))
-        self.y += h * (vy + h6 * (k1[1] + k2[1] + k3[1]))
-        self.z += h * (vz + h6 * (k1[2] + k2[2] + k3[2]))
-        self.vx = vx + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-        self.vy = vy + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-        self.vz = vz + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-        qw += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-        qx += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-        qy += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-        qz += h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
-        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        self.qw, self.qx, self.qy, self.qz = qw * n, qx * n, qy * n, qz * n
-        self.wx = wx + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
-        self.wy = wy + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
-        self.wz = wz + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
-        qw, qx, qy = self.qw, self.qx, self.qy
-        self.landed = self._ground(a * (1.0 - 2.0 * (qx * qx + qy * qy)) + dpz)
-        if self.landed:
-            # resting on its legs: level, not rotating, heading kept
-            yaw = math.atan2(2.0 * (qw * self.qz + qx * qy), 1.0 - 2.0 * (qy * qy + self.qz * self.qz))
-            self.qw, self.qx, self.qy, self.qz = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
-            self.wx = self.wy = self.wz = 0.0
+        return tuple(self.state[WX:WZ + 1].tolist())
 
 
 class EulerPlant(_PlantBase):
     """The paper's eq. (4): ZYX Euler angles (rad) and their rates, which the model uses as body rates."""
 
+    model = EULER
+
     def __init__(self, vehicle: VehicleConfig, position: tuple[float, float, float] = (0.0, 0.0, 0.0), yaw: float = 0.0) -> None:
         super().__init__(vehicle, position)
-        self.roll, self.pitch, self.yaw = 0.0, 0.0, yaw
-        self.droll = self.dpitch = self.dyaw = 0.0
+        self.state[YAW] = yaw
 
-    def _attitude_sum(self) -> float:
-        return self.roll + self.pitch + self.yaw + self.droll + self.dpitch + self.dyaw
+    roll, pitch, yaw = _slot(ROLL, "rad"), _slot(PITCH, "rad"), _slot(YAW, "rad")
+    droll, dpitch, dyaw = _slot(DROLL, "rad/s"), _slot(DPITCH, "rad/s"), _slot(DYAW, "rad/s")
 
     def euler(self) -> tuple[float, float, float]:
-        return self.roll, self.pitch, self.yaw
+        return tuple(self.state[ROLL:YAW + 1].tolist())
 
     def euler_and_rates(self) -> tuple[float, float, float, float, float, float]:
-        return self.roll, self.pitch, self.yaw, self.droll, self.dpitch, self.dyaw
+        return tuple(self.state[ROLL:DYAW + 1].tolist())
 
     def quaternion(self) -> tuple[float, float, float, float]:
-        return euler_to_quaternion(self.roll, self.pitch, self.yaw)
+        return frames.euler_to_quaternion(*self.state[ROLL:YAW + 1].tolist())
 
     def body_rates(self) -> tuple[float, float, float]:
-        return self.droll, self.dpitch, self.dyaw  # the model's own reading (EQUATIONS A6)
-
-    def step(self, h: float, thrust: float, tx: float, ty: float, tz: float) -> None:
-        """Advance by h seconds with U held constant (classical RK4)."""
-        im, kx, ky, kz, g = self._inv_m, self._kx, self._ky, self._kz, self._g
-        gx, gy, gz, fx, fy, fz = self._gx, self._gy, self._gz, self._fx, self._fy, self._fz
-        ax0, ay0, az0 = tx * self._ix + self.dtx, ty * self._iy + self.dty, tz * self._iz + self.dtz
-        dpx, dpy, dpz = self.dpx, self.dpy, self.dpz - g
-        a = thrust * im
-        cos, sin = math.cos, math.sin
-
-        def deriv(vx, vy, vz, ph, th, ps, dph, dth, dps):  # noqa: ANN001, ANN202 - hot path
-            cph, sph, cth, sth, cps, sps = cos(ph), sin(ph), cos(th), sin(th), cos(ps), sin(ps)
-            return (
-                a * (cph * sth * cps + sph * sps) - kx * vx + dpx,
-                a * (cph * sth * sps - sph * cps) - ky * vy + dpy,
-                a * cph * cth - kz * vz + dpz,
-                dph, dth, dps,
-                gx * dth * dps - fx * dph + ax0,
-                gy * dph * dps - fy * dth + ay0,
-                gz * dph * dth - fz * dps + az0,
-            )
-
-        s0 = (self.vx, self.vy, self.vz, self.roll, self.pitch, self.yaw, self.droll, self.dpitch, self.dyaw)
-        hh = 0.5 * h
-        k1 = deriv(*s0)
-        k2 = deriv(*[s + hh * k for s, k in zip(s0, k1)])
-        k3 = deriv(*[s + hh * k for s, k in zip(s0, k2)])
-        k4 = deriv(*[s + h * k for s, k in zip(s0, k3)])
-        h6 = h / 6.0
-        self.x += h * (s0[0] + h6 * (k1[0] + k2[0] + k3[0]))
-        self.y += h * (s0[1] + h6 * (k1[1] + k2[1] + k3[1]))
-        self.z += h * (s0[2] + h6 * (k1[2] + k2[2] + k3[2]))
-        (self.vx, self.vy, self.vz, self.roll, self.pitch, self.yaw, self.droll, self.dpitch, self.dyaw) = (
-            s + h6 * (a1 + 2.0 * (a2 + a3) + a4) for s, a1, a2, a3, a4 in zip(s0, k1, k2, k3, k4)
-        )
-        self.landed = self._ground(a * cos(self.roll) * cos(self.pitch) + dpz)
-        if self.landed:
-            self.roll = self.pitch = 0.0
-            self.droll = self.dpitch = self.dyaw = 0.0
+        return tuple(self.state[DROLL:DYAW + 1].tolist())  # the model's own reading (EQUATIONS A6)
 
 
 Plant = RigidBodyPlant | EulerPlant

@@ -2,7 +2,21 @@
 
 from __future__ import annotations
 
+import numpy as np
+from numba import njit
+
 from fcu.config import VehicleConfig
+
+
+@njit
+def drift(gyro, friction, droll, dpitch, dyaw):  # noqa: ANN001, ANN201 - compiled kernel
+    """f(Θ̇) in rad/s² for Euler rates (φ̇, θ̇, ψ̇) in rad/s; ``gyro`` = ((J_y−J_z)/J_x, (J_z−J_x)/J_y,
+    (J_x−J_y)/J_z), ``friction`` = (K_φ/J_x, K_θ/J_y, K_ψ/J_z)."""
+    return (
+        gyro[0] * dpitch * dyaw - friction[0] * droll,
+        gyro[1] * droll * dyaw - friction[1] * dpitch,
+        gyro[2] * droll * dpitch - friction[2] * dyaw,
+    )
 
 
 class AttitudeModel:
@@ -12,15 +26,9 @@ class AttitudeModel:
         jx, jy, jz = vehicle.inertia_kg_m2
         fx, fy, fz = vehicle.rotational_friction_N_m_s_per_rad
         self.inertia = (jx, jy, jz)
-        self._gyro = ((jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz)
-        self._friction = (fx / jx, fy / jy, fz / jz)
+        self.gyro = np.array([(jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz])
+        self.friction = np.array([fx / jx, fy / jy, fz / jz])
 
     def drift(self, droll: float, dpitch: float, dyaw: float) -> tuple[float, float, float]:
         """f(Θ̇) in rad/s² for Euler rates (φ̇, θ̇, ψ̇) in rad/s."""
-        gx, gy, gz = self._gyro
-        fx, fy, fz = self._friction
-        return (
-            gx * dpitch * dyaw - fx * droll,
-            gy * droll * dyaw - fy * dpitch,
-            gz * droll * dpitch - fz * dyaw,
-        )
+        return drift(self.gyro, self.friction, float(droll), float(dpitch), float(dyaw))

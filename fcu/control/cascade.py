@@ -9,22 +9,97 @@ the last update is an attribute, for telemetry (PX4's pure control libraries are
   ``u_sw``, ``u`` (accelerations; the attitude torques are ``torque_eq``/``torque_sw``/``torque``);
 * ``attitude_ref`` (raw Θ_ref of eq. 13) and ``command_filter`` (Θ_c = ``y``, Θ̇_c, Θ̈_c);
 * ``thrust``, ``guard_activations``, ``tilt_limited_steps``.
+
+The state lives in two arrays that the compiled :func:`cascade_update` works on (the flight core's
+step kernel calls it): ``registers`` (rows below; the laws and the command filter own views of
+their rows) and ``params`` (slots below; the laws own views of their gains).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from fcu.config import Config
-from fcu.control.attitude_model import AttitudeModel
-from fcu.control.command_filter import CommandFilter
-from fcu.control.extraction import attitude_from_thrust_vector
-from fcu.control.iftsmc import IftsmcLaw
-from fcu.control.sliding import wrap_pi
-from fcu.control.smc import SmcLaw
+from fcu.control.attitude_model import AttitudeModel, drift
+from fcu.control.command_filter import N_COEFFICIENTS, YD, YDD, CommandFilter, command_filter_update
+from fcu.control.extraction import NO_TILT_LIMIT, extract
+from fcu.control.iftsmc import IftsmcLaw, iftsmc_update
+from fcu.control.sliding import LAW_ROWS, U_EQ, U_SW, vec3, wrap_pi
+from fcu.control.smc import SmcLaw, smc_update
 from fcu.reference import Reference
 
-_ZERO3 = (0.0, 0.0, 0.0)
+# Register rows: the two laws (7 rows each), the command filter (y, ẏ, ÿ), then Θ_ref and torques.
+POSITION = 0
+ATTITUDE = POSITION + LAW_ROWS
+FILTER = ATTITUDE + LAW_ROWS
+ATTITUDE_REF = FILTER + 3
+TORQUE_EQ, TORQUE_SW, TORQUE = ATTITUDE_REF + 1, ATTITUDE_REF + 2, ATTITUDE_REF + 3
+MISC = TORQUE + 1  # columns THRUST, GUARDS, TILTS
+N_ROWS = MISC + 1
+THRUST, GUARDS, TILTS = range(3)
+# Parameter slots
+LAW_KIND, DT, MASS, GRAVITY, MIN_ACCEL, TAN_TILT = range(6)
+DRAG = 6             # K/m, 3 slots
+INERTIA = DRAG + 3   # J, 3 slots
+GYRO = INERTIA + 3   # (J_y − J_z)/J_x, ..., 3 slots
+FRICTION = GYRO + 3  # K_Θ/J, 3 slots
+POSITION_GAINS = FRICTION + 3
+ATTITUDE_GAINS = POSITION_GAINS + 5
+FILTER_COEFFICIENTS = ATTITUDE_GAINS + 5
+N_PARAMS = FILTER_COEFFICIENTS + N_COEFFICIENTS
+IFTSMC, SMC = 0.0, 1.0  # values of params[LAW_KIND]
+
+
+@njit
+def _law_update(kind, reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN202
+    if kind == IFTSMC:
+        return iftsmc_update(reg, gains, dt, e, e_dot, cancel, ref_acc)
+    return smc_update(reg, gains, dt, e, e_dot, cancel, ref_acc)
+
+
+@njit
+def cascade_update(reg, par, pos, vel, euler, euler_rates, ref_pos, ref_vel, ref_acc, yaw_ref):  # noqa: ANN001, ANN201
+    """One control step on the arrays of a :class:`Cascade`; returns U = (U_T, U_φ, U_θ, U_ψ)."""
+    kind, dt = par[LAW_KIND], par[DT]
+    position_law = reg[POSITION:POSITION + LAW_ROWS]
+    attitude_law = reg[ATTITUDE:ATTITUDE + LAW_ROWS]
+    kx, ky, kz = par[DRAG], par[DRAG + 1], par[DRAG + 2]
+    ux, uy, uz = _law_update(
+        kind, position_law, par[POSITION_GAINS:POSITION_GAINS + 5], dt,
+        (pos[0] - ref_pos[0], pos[1] - ref_pos[1], pos[2] - ref_pos[2]),
+        (vel[0] - ref_vel[0], vel[1] - ref_vel[1], vel[2] - ref_vel[2]),
+        (kx * vel[0], ky * vel[1], kz * vel[2]),
+        ref_acc,
+    )
+    thrust, roll_ref, pitch_ref, guarded, tilted = extract(
+        ux, uy, uz, yaw_ref, par[MASS], par[GRAVITY], par[MIN_ACCEL], par[TAN_TILT]
+    )
+    if guarded:
+        reg[MISC, GUARDS] += 1.0
+    if tilted:
+        reg[MISC, TILTS] += 1.0
+    reg[MISC, THRUST] = thrust
+    reg[ATTITUDE_REF, 0], reg[ATTITUDE_REF, 1], reg[ATTITUDE_REF, 2] = roll_ref, pitch_ref, yaw_ref
+    command_filter_update(reg[FILTER:FILTER + 3], par[FILTER_COEFFICIENTS:FILTER_COEFFICIENTS + N_COEFFICIENTS],
+                          roll_ref, pitch_ref, yaw_ref)
+    th, thd, thdd = reg[FILTER], reg[FILTER + YD], reg[FILTER + YDD]
+    f = drift(par[GYRO:GYRO + 3], par[FRICTION:FRICTION + 3], euler_rates[0], euler_rates[1], euler_rates[2])
+    a = _law_update(
+        kind, attitude_law, par[ATTITUDE_GAINS:ATTITUDE_GAINS + 5], dt,
+        (euler[0] - th[0], euler[1] - th[1], wrap_pi(euler[2] - th[2])),
+        (euler_rates[0] - thd[0], euler_rates[1] - thd[1], euler_rates[2] - thd[2]),
+        (-f[0], -f[1], -f[2]),
+        (thdd[0], thdd[1], thdd[2]),
+    )
+    for i in range(3):
+        j = par[INERTIA + i]
+        reg[TORQUE_EQ, i] = j * attitude_law[U_EQ, i]
+        reg[TORQUE_SW, i] = j * attitude_law[U_SW, i]
+        reg[TORQUE, i] = j * a[i]
+    return thrust, reg[TORQUE, 0], reg[TORQUE, 1], reg[TORQUE, 2]
 
 
 class Cascade:
@@ -32,9 +107,10 @@ class Cascade:
 
     def __init__(self, cfg: Config, dt: float) -> None:
         self.dt = dt
-        self.command_filter = CommandFilter(cfg.controller.command_filter, dt)
-        self.guard_activations = 0
-        self.tilt_limited_steps = 0
+        self.registers = np.zeros((N_ROWS, 3))
+        self.params = np.zeros(N_PARAMS)
+        self.params[DT] = dt
+        self.command_filter = CommandFilter(cfg.controller.command_filter, dt, self.registers[FILTER:FILTER + 3])
         self.configure(cfg)
         self.reset((0.0, 0.0, 0.0))
 
@@ -49,6 +125,14 @@ class Cascade:
         self.model = AttitudeModel(v)
         self.min_vertical_accel = c.thrust_guard_min_accel_m_s2
         self.tan_tilt = None if c.tilt_limit_deg is None else math.tan(math.radians(c.tilt_limit_deg))
+        par = self.params
+        par[LAW_KIND] = IFTSMC if c.type == "iftsmc" else SMC
+        par[MASS], par[GRAVITY], par[MIN_ACCEL] = self.mass, self.gravity, self.min_vertical_accel
+        par[TAN_TILT] = NO_TILT_LIMIT if self.tan_tilt is None else self.tan_tilt
+        par[DRAG:DRAG + 3] = self.drag
+        par[INERTIA:INERTIA + 3] = self.model.inertia
+        par[GYRO:GYRO + 3] = self.model.gyro
+        par[FRICTION:FRICTION + 3] = self.model.friction
         pos_gains = c.iftsmc.position if c.type == "iftsmc" else c.smc.position
         att_gains = c.iftsmc.attitude if c.type == "iftsmc" else c.smc.attitude
         law = IftsmcLaw if c.type == "iftsmc" else SmcLaw
@@ -56,20 +140,23 @@ class Cascade:
             self.position.set_gains(pos_gains)
             self.attitude.set_gains(att_gains)
         else:
-            self.position, self.attitude = law(pos_gains), law(att_gains)
+            reg = self.registers
+            self.position = law(pos_gains, reg[POSITION:POSITION + LAW_ROWS], par[POSITION_GAINS:POSITION_GAINS + 5])
+            self.attitude = law(att_gains, reg[ATTITUDE:ATTITUDE + LAW_ROWS], par[ATTITUDE_GAINS:ATTITUDE_GAINS + 5])
         if c.command_filter != self.command_filter.cfg:
             held = tuple(self.command_filter.y)
-            self.command_filter = CommandFilter(c.command_filter, self.dt)
+            self.command_filter = CommandFilter(c.command_filter, self.dt, self.registers[FILTER:FILTER + 3])
             self.command_filter.reset(held)
+        par[FILTER_COEFFICIENTS:FILTER_COEFFICIENTS + N_COEFFICIENTS] = self.command_filter.coefficients
 
     def reset(self, attitude: tuple[float, float, float]) -> None:
         """Engage: zero the integrals and start the command filter at rest at ``attitude``."""
         self.position.reset()
         self.attitude.reset()
         self.command_filter.reset(attitude)
-        self.attitude_ref = attitude
-        self.thrust = 0.0
-        self.torque_eq = self.torque_sw = self.torque = _ZERO3
+        self.registers[ATTITUDE_REF] = attitude
+        self.registers[TORQUE_EQ:TORQUE + 1] = 0.0
+        self.registers[MISC, THRUST] = 0.0
 
     def update(
         self,
@@ -80,36 +167,16 @@ class Cascade:
         ref: Reference,
     ) -> tuple[float, float, float, float]:
         """One control step; returns U = (U_T, U_φ, U_θ, U_ψ)."""
-        dt = self.dt
-        kx, ky, kz = self.drag
-        ux, uy, uz = self.position.update(
-            dt,
-            (pos[0] - ref.px, pos[1] - ref.py, pos[2] - ref.pz),
-            (vel[0] - ref.vx, vel[1] - ref.vy, vel[2] - ref.vz),
-            (kx * vel[0], ky * vel[1], kz * vel[2]),
-            (ref.ax, ref.ay, ref.az),
-        )
-        thrust, roll_ref, pitch_ref, guarded, tilted = attitude_from_thrust_vector(
-            ux, uy, uz, ref.yaw, self.mass, self.gravity, self.min_vertical_accel, self.tan_tilt
-        )
-        self.guard_activations += guarded
-        self.tilt_limited_steps += tilted
-        self.thrust = thrust
-        self.attitude_ref = (roll_ref, pitch_ref, ref.yaw)
-        cf = self.command_filter
-        cf.update(self.attitude_ref)
-        th, thd, thdd = cf.y, cf.yd, cf.ydd
-        f = self.model.drift(*euler_rates)
-        a = self.attitude.update(
-            dt,
-            (euler[0] - th[0], euler[1] - th[1], wrap_pi(euler[2] - th[2])),
-            (euler_rates[0] - thd[0], euler_rates[1] - thd[1], euler_rates[2] - thd[2]),
-            (-f[0], -f[1], -f[2]),
-            (thdd[0], thdd[1], thdd[2]),
-        )
-        jx, jy, jz = self.model.inertia
-        law = self.attitude
-        self.torque_eq = (jx * law.u_eq[0], jy * law.u_eq[1], jz * law.u_eq[2])
-        self.torque_sw = (jx * law.u_sw[0], jy * law.u_sw[1], jz * law.u_sw[2])
-        self.torque = (jx * a[0], jy * a[1], jz * a[2])
-        return thrust, self.torque[0], self.torque[1], self.torque[2]
+        return cascade_update(self.registers, self.params, vec3(pos), vec3(vel), vec3(euler), vec3(euler_rates),
+                              vec3(ref[0:3]), vec3(ref[3:6]), vec3(ref[6:9]), float(ref.yaw))
+
+    def _row(self, row: int) -> tuple[float, float, float]:
+        return tuple(self.registers[row].tolist())
+
+    attitude_ref = property(lambda self: self._row(ATTITUDE_REF), doc="raw Θ_ref of eq. (13), rad")
+    torque_eq = property(lambda self: self._row(TORQUE_EQ), doc="J·u_eq of the attitude loop, N·m")
+    torque_sw = property(lambda self: self._row(TORQUE_SW), doc="J·u_sw of the attitude loop, N·m")
+    torque = property(lambda self: self._row(TORQUE), doc="J·u of the attitude loop, N·m")
+    thrust = property(lambda self: self.registers.item(MISC, THRUST), doc="U_T of the last update, N")
+    guard_activations = property(lambda self: int(self.registers[MISC, GUARDS]), doc="eq. (13) guard count")
+    tilt_limited_steps = property(lambda self: int(self.registers[MISC, TILTS]), doc="tilt limit count")

@@ -11,6 +11,35 @@ from __future__ import annotations
 
 import math
 
+from numba import njit
+
+NO_TILT_LIMIT = math.inf  # tan of the tilt limit when there is none
+
+
+@njit
+def extract(ux, uy, uz, yaw_ref, mass, gravity, min_vertical_accel, tan_tilt_limit):  # noqa: ANN001, ANN201
+    """Eq. (13), compiled: (U_T in N, φ_ref, θ_ref in rad, guard acted?, tilt limited?).
+
+    ``tan_tilt_limit`` is :data:`NO_TILT_LIMIT` (inf) when there is no tilt limit.
+    """
+    az = uz + gravity
+    guarded = az < min_vertical_accel
+    if guarded:
+        az = min_vertical_accel
+    tilted = False
+    if tan_tilt_limit != NO_TILT_LIMIT:
+        horizontal = math.hypot(ux, uy)
+        limit = az * tan_tilt_limit
+        if horizontal > limit:
+            scale = limit / horizontal
+            ux, uy = ux * scale, uy * scale
+            tilted = True
+    c, s = math.cos(yaw_ref), math.sin(yaw_ref)
+    thrust = mass * math.sqrt(ux * ux + uy * uy + az * az)
+    pitch = math.atan((ux * c + uy * s) / az)
+    roll = math.atan(math.cos(pitch) * (ux * s - uy * c) / az)
+    return thrust, roll, pitch, guarded, tilted
+
 
 def attitude_from_thrust_vector(
     ux: float,
@@ -23,20 +52,6 @@ def attitude_from_thrust_vector(
     tan_tilt_limit: float | None = None,
 ) -> tuple[float, float, float, bool, bool]:
     """Eq. (13): (U_T in N, φ_ref, θ_ref in rad, guard acted?, tilt limited?)."""
-    az = uz + gravity
-    guarded = az < min_vertical_accel
-    if guarded:
-        az = min_vertical_accel
-    tilted = False
-    if tan_tilt_limit is not None:
-        horizontal = math.hypot(ux, uy)
-        limit = az * tan_tilt_limit
-        if horizontal > limit:
-            scale = limit / horizontal
-            ux, uy = ux * scale, uy * scale
-            tilted = True
-    c, s = math.cos(yaw_ref), math.sin(yaw_ref)
-    thrust = mass * math.sqrt(ux * ux + uy * uy + az * az)
-    pitch = math.atan((ux * c + uy * s) / az)
-    roll = math.atan(math.cos(pitch) * (ux * s - uy * c) / az)
-    return thrust, roll, pitch, guarded, tilted
+    tan = NO_TILT_LIMIT if tan_tilt_limit is None else float(tan_tilt_limit)
+    return extract(float(ux), float(uy), float(uz), float(yaw_ref), float(mass), float(gravity),
+                   float(min_vertical_accel), tan)

@@ -11,50 +11,68 @@ where c cancels the model's drift (position loop: c = (K/m) ṗ; attitude loop: 
 the reference acceleration.  u is an acceleration (m/s² or rad/s²); the attitude loop multiplies it
 by J.  The closed loop is ṡ = −k3 s − k4 tanh(s) + d.  The integral is the rectangle rule on the
 current error, so s uses the error of this very step.
+
+:func:`iftsmc_update` is the compiled law on a (7, 3) register array (rows of
+:mod:`fcu.control.sliding`); :class:`IftsmcLaw` owns the registers and reads them out.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from fcu.config import IftsmcLoopGains
-from fcu.control.sliding import sig
+from fcu.control.sliding import E, E_DOT, INTEGRAL, S, U, U_EQ, U_SW, LawTerms, sig, vec3
 
-_ZERO3 = (0.0, 0.0, 0.0)
+# Slots of the gain vector
+ALPHA, K1, K2, K3, K4 = range(5)
 
 
-class IftsmcLaw:
-    """One IFTSMC loop over three axes; every term of the last update is kept for telemetry."""
+@njit
+def iftsmc_update(reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN201 - compiled kernel
+    """One update of eqs. (9)–(11) on every axis; writes the terms into ``reg``, returns u (3-tuple)."""
+    alpha, k1, k2, k3, k4 = gains[ALPHA], gains[K1], gains[K2], gains[K3], gains[K4]
+    for i in range(3):
+        ei, edi = e[i], e_dot[i]
+        sg = sig(ei, alpha)
+        reg[INTEGRAL, i] += sg * dt
+        si = edi + k1 * ei + k2 * reg[INTEGRAL, i]
+        reg[E, i] = ei
+        reg[E_DOT, i] = edi
+        reg[S, i] = si
+        reg[U_EQ, i] = cancel[i] + ref_acc[i] - k1 * edi - k2 * sg
+        reg[U_SW, i] = -k3 * si - k4 * math.tanh(si)
+        reg[U, i] = reg[U_EQ, i] + reg[U_SW, i]
+    return reg[U, 0], reg[U, 1], reg[U, 2]
+
+
+class IftsmcLaw(LawTerms):
+    """One IFTSMC loop over three axes; every term of the last update is kept for telemetry.
+
+    ``registers`` (7, 3) and ``gain_values`` (5,) may be views into the cascade's arrays, which
+    the flight core's kernel updates in place.
+    """
 
     has_integral = True
 
-    def __init__(self, gains: IftsmcLoopGains) -> None:
-        self.gains = gains
+    def __init__(self, gains: IftsmcLoopGains, registers: np.ndarray | None = None,
+                 gain_values: np.ndarray | None = None) -> None:
+        super().__init__(registers)
+        self.gain_values = np.zeros(5) if gain_values is None else gain_values
+        self.set_gains(gains)
         self.reset()
 
     def set_gains(self, gains: IftsmcLoopGains) -> None:
         """New gains take effect at the next update; the integral is kept (no bump in s)."""
         self.gains = gains
+        self.gain_values[: K4 + 1] = (gains.alpha, gains.k1, gains.k2, gains.k3, gains.k4)
 
-    def reset(self) -> None:
-        """Zero the integral: called when the loop engages."""
-        self.integral = [0.0, 0.0, 0.0]
-        self.e = self.e_dot = self.s = self.u_eq = self.u_sw = self.u = _ZERO3
+    @property
+    def integral(self) -> list[float]:
+        """∫ sig^α(e) dt per axis."""
+        return self.registers[INTEGRAL].tolist()
 
     def update(self, dt: float, e: tuple, e_dot: tuple, cancel: tuple, ref_acc: tuple) -> tuple[float, float, float]:
-        g = self.gains
-        alpha, k1, k2, k3, k4 = g.alpha, g.k1, g.k2, g.k3, g.k4
-        integral = self.integral
-        s, u_eq, u_sw = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        for i in range(3):
-            ei, edi = e[i], e_dot[i]
-            sg = sig(ei, alpha)
-            integral[i] += sg * dt
-            si = edi + k1 * ei + k2 * integral[i]
-            s[i] = si
-            u_eq[i] = cancel[i] + ref_acc[i] - k1 * edi - k2 * sg
-            u_sw[i] = -k3 * si - k4 * math.tanh(si)
-        self.e, self.e_dot = e, e_dot
-        self.s, self.u_eq, self.u_sw = tuple(s), tuple(u_eq), tuple(u_sw)
-        self.u = (u_eq[0] + u_sw[0], u_eq[1] + u_sw[1], u_eq[2] + u_sw[2])
-        return self.u
+        return iftsmc_update(self.registers, self.gain_values, float(dt), vec3(e), vec3(e_dot), vec3(cancel), vec3(ref_acc))

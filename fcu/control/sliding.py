@@ -1,10 +1,21 @@
-"""Scalar pieces shared by the sliding-mode laws."""
+"""Scalar pieces shared by the sliding-mode laws, and the register layout of a law's terms.
+
+These are compiled (numba ``njit``): the flight core's step kernel calls them.
+"""
 
 from __future__ import annotations
 
-import math
+import numpy as np
+from numba import njit
+
+from fcu import frames
+
+# Rows of a law's (7, 3) register array: every term of the last update, per axis (x/y/z or φ/θ/ψ).
+E, E_DOT, S, INTEGRAL, U_EQ, U_SW, U = range(7)
+LAW_ROWS = 7
 
 
+@njit
 def sig(x: float, alpha: float) -> float:
     """sig^α(x) = |x|^α sign(x)."""
     if x > 0.0:
@@ -14,10 +25,37 @@ def sig(x: float, alpha: float) -> float:
     return 0.0
 
 
+@njit
 def sign(x: float) -> float:
     return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
 
 
-def wrap_pi(angle: float) -> float:
-    """Angle wrapped to [−π, π): yaw errors go the short way round."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+# [−π, π): yaw errors go the short way round (the very function of fcu.frames, compiled)
+wrap_pi = njit(frames.wrap_pi)
+
+
+def vec3(v) -> tuple[float, float, float]:  # noqa: ANN001 - any 3-sequence
+    """A 3-tuple of floats, the one argument type the compiled laws are specialised for."""
+    return float(v[0]), float(v[1]), float(v[2])
+
+
+class LawTerms:
+    """Telemetry view of a law's registers: ``e``, ``e_dot``, ``s``, ``u_eq``, ``u_sw``, ``u`` as
+    tuples of 3 floats (``integral`` is the IFTSMC's own)."""
+
+    def __init__(self, registers: np.ndarray | None) -> None:
+        self.registers = np.zeros((LAW_ROWS, 3)) if registers is None else registers
+
+    def reset(self) -> None:
+        """Zero every term (and the integral): called when the loop engages."""
+        self.registers[:] = 0.0
+
+    def _row(self, row: int) -> tuple[float, float, float]:
+        return tuple(self.registers[row].tolist())
+
+    e = property(lambda self: self._row(E), doc="error, state − reference")
+    e_dot = property(lambda self: self._row(E_DOT), doc="error rate")
+    s = property(lambda self: self._row(S), doc="sliding variable")
+    u_eq = property(lambda self: self._row(U_EQ), doc="equivalent control")
+    u_sw = property(lambda self: self._row(U_SW), doc="switching control")
+    u = property(lambda self: self._row(U), doc="u_eq + u_sw (an acceleration)")

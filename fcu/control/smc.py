@@ -10,34 +10,47 @@ integral action, so a biased disturbance leaves a steady error of d / (c1 c2).
 
 from __future__ import annotations
 
+import numpy as np
+from numba import njit
+
 from fcu.config import SmcLoopGains
-from fcu.control.sliding import sign
+from fcu.control.sliding import E, E_DOT, S, U, U_EQ, U_SW, LawTerms, sign, vec3
 
-_ZERO3 = (0.0, 0.0, 0.0)
+# Slots of the gain vector
+C1, C2, C3 = range(3)
 
 
-class SmcLaw:
+@njit
+def smc_update(reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN201 - compiled kernel
+    """One update of eq. (17) on every axis; writes the terms into ``reg``, returns u (3-tuple)."""
+    c1, c2, c3 = gains[C1], gains[C2], gains[C3]
+    for i in range(3):
+        si = c1 * e[i] + e_dot[i]
+        reg[E, i] = e[i]
+        reg[E_DOT, i] = e_dot[i]
+        reg[S, i] = si
+        reg[U_EQ, i] = cancel[i] + ref_acc[i] - c1 * e_dot[i]
+        reg[U_SW, i] = -c2 * si - c3 * sign(si)
+        reg[U, i] = reg[U_EQ, i] + reg[U_SW, i]
+    return reg[U, 0], reg[U, 1], reg[U, 2]
+
+
+class SmcLaw(LawTerms):
     """One nominal SMC loop over three axes; terms of the last update kept for telemetry."""
 
     has_integral = False
+    integral = None
 
-    def __init__(self, gains: SmcLoopGains) -> None:
-        self.gains = gains
+    def __init__(self, gains: SmcLoopGains, registers: np.ndarray | None = None,
+                 gain_values: np.ndarray | None = None) -> None:
+        super().__init__(registers)
+        self.gain_values = np.zeros(3) if gain_values is None else gain_values
+        self.set_gains(gains)
         self.reset()
 
     def set_gains(self, gains: SmcLoopGains) -> None:
         self.gains = gains
-
-    def reset(self) -> None:
-        self.integral = None
-        self.e = self.e_dot = self.s = self.u_eq = self.u_sw = self.u = _ZERO3
+        self.gain_values[: C3 + 1] = (gains.c1, gains.c2, gains.c3)
 
     def update(self, dt: float, e: tuple, e_dot: tuple, cancel: tuple, ref_acc: tuple) -> tuple[float, float, float]:
-        g = self.gains
-        c1, c2, c3 = g.c1, g.c2, g.c3
-        s = tuple(c1 * e[i] + e_dot[i] for i in range(3))
-        u_eq = tuple(cancel[i] + ref_acc[i] - c1 * e_dot[i] for i in range(3))
-        u_sw = tuple(-c2 * s[i] - c3 * sign(s[i]) for i in range(3))
-        self.e, self.e_dot, self.s, self.u_eq, self.u_sw = e, e_dot, s, u_eq, u_sw
-        self.u = (u_eq[0] + u_sw[0], u_eq[1] + u_sw[1], u_eq[2] + u_sw[2])
-        return self.u
+        return smc_update(self.registers, self.gain_values, float(dt), vec3(e), vec3(e_dot), vec3(cancel), vec3(ref_acc))
