@@ -1,0 +1,298 @@
+"""The vehicle's mode logic, PX4 personality: arming, modes, the offboard gate and the failsafes.
+
+Pure: no sockets, clocks or logging.  Every input comes with a :class:`Snapshot` of both clocks and of
+the plant (``sim_t`` simulated seconds, ``wall_t`` monotonic wall seconds, position NWU, landed from the
+plant's ground contact).  Commands answer a :class:`CommandResult` (MAV_RESULT code, one-line reason);
+what the vehicle wants said goes to a bounded queue of :class:`Event` (MAV_SEVERITY, text <= 50 chars)
+for STATUSTEXT and zenoh.  The vehicle integrates nothing: ``reference_source`` tells the caller which
+reference generator runs ("idle", "takeoff", "hold", "land", "rtl", "offboard").
+
+Modes (names as ``fcu.mavlink.px4.MODES``) and the PX4 behaviour they copy (Commander.cpp,
+UserModeIntention.cpp, failsafe/failsafe.cpp, framework.cpp):
+
+* Disarmed the mode is HOLD (never AUTO.READY), or POSCTL / OFFBOARD when selected.  After a disarm it
+  is HOLD again (POSCTL stays POSCTL).
+* POSCTL is accepted as a HOLD-like position hold: there are no sticks to move it.
+* Arming while armed and disarming while disarmed: ACCEPTED, as PX4 (TRANSITION_NOT_CHANGED).  Arming
+  in the air and disarming in the air: TEMPORARILY_REJECTED ("... denied: not landed") unless forced
+  (param2 21196); a forced arm skips every arming check.  Arming in OFFBOARD needs a fresh setpoint.
+* OFFBOARD needs a setpoint received within COM_OF_LOSS_T wall seconds, armed or not (else
+  TEMPORARILY_REJECTED, "Offboard: no setpoint stream").  PX4 lets any mode be selected while
+  disarmed and refuses the arming instead; the gate here is the one DESIGN §4 states.
+* TAKEOFF needs the vehicle armed: TEMPORARILY_REJECTED otherwise (issue 6; PX4 would accept the mode
+  while disarmed and take off on arming).  It climbs to the given altitude above home or to
+  MIS_TAKEOFF_ALT, then switches to HOLD within TAKEOFF_ALT_ACCEPT_M of it (PX4: NAV_MC_ALT_RAD).  In
+  the air it never descends: the target is at least the current altitude.
+* LAND and RTL while disarmed are ACCEPTED and change nothing (PX4 accepts any mode while disarmed;
+  these cannot arm).  Armed on the ground they are accepted; the vehicle stays idle and disarms.
+* Every repeat of a command is harmless: an accepted one changes nothing and says nothing again; a
+  refused one is refused (and reported) again, so the caller should rate-limit STATUSTEXT.
+* Auto-disarm (PX4 ``COM_DISARM_PRFLT`` / ``COM_DISARM_LAND``, simulated time): armed and landed for
+  auto_disarm_s without having left the ground since arming, or for land_disarm_s after a touchdown,
+  in any mode but TAKEOFF.
+* Offboard loss (wall time, PX4 PR 12010): in OFFBOARD, no setpoint for COM_OF_LOSS_T -> HOLD and
+  ``failsafe``; offboard_loss_land_delay_s later still without one -> LAND.  A user mode change ends the
+  failsafe.  When the stream comes back during it, the vehicle returns to OFFBOARD by default: PX4's
+  offboard-loss fallback clears when its condition clears (failsafe.cpp checkModeFallback,
+  ClearCondition::WhenConditionClears) while the user's intended mode stays OFFBOARD.  With
+  ``resume_offboard=False`` the user must switch again.
+* ``fault(reason)`` (non-finite controller output, divergence): LAND in the air, disarm on the ground;
+  it does not resume by itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import NamedTuple
+
+from fcu.config import FailsafeConfig, LimitsConfig
+from fcu.offboard import OffboardTarget
+
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+MAV_RESULT_DENIED = 2
+
+SEVERITY_CRITICAL = 2  # MAV_SEVERITY
+SEVERITY_INFO = 6
+
+HOLD, POSCTL, OFFBOARD, TAKEOFF, LAND, RTL = "HOLD", "POSCTL", "OFFBOARD", "TAKEOFF", "LAND", "RTL"
+TAKEOFF_ALT_ACCEPT_M = 0.2
+EVENT_QUEUE_MAX = 64  # the oldest events go first when nobody drains the queue
+
+_RESTING_MODES = (HOLD, POSCTL, LAND, RTL)  # modes that leave a landed vehicle on the ground
+_MODE_SOURCES = {HOLD: "hold", POSCTL: "hold", OFFBOARD: "offboard", TAKEOFF: "takeoff", LAND: "land",
+                 RTL: "rtl"}
+
+
+class Snapshot(NamedTuple):
+    """The moment an input arrives: both clocks and what the plant says (position NWU, m)."""
+
+    sim_t: float
+    wall_t: float
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    landed: bool = True
+
+
+class CommandResult(NamedTuple):
+    result: int  # MAV_RESULT
+    reason: str
+
+
+class Event(NamedTuple):
+    severity: int  # MAV_SEVERITY
+    text: str
+
+
+class Vehicle:
+    """Mode, arming and failsafe state of one vehicle.  ``failsafe_cfg`` and ``limits`` may be replaced
+    at any time (a changed parameter)."""
+
+    def __init__(self, failsafe_cfg: FailsafeConfig, limits: LimitsConfig, *, resume_offboard: bool = True) -> None:
+        self.failsafe_cfg = failsafe_cfg
+        self.limits = limits
+        self.resume_offboard = resume_offboard
+        self.mode = HOLD
+        self.armed = False
+        self.takeoff_altitude_m = failsafe_cfg.takeoff_alt_m
+        self.offboard_target: OffboardTarget | None = None
+        self._events: deque[Event] = deque(maxlen=EVENT_QUEUE_MAX)
+        self._stage: str | None = None  # failsafe: "offboard-hold", "offboard-land", "fault"
+        self._last_setpoint_wall: float | None = None
+        self._loss_wall = 0.0
+        self._landed_since: float | None = None  # sim time; None while in the air or disarmed
+        self._taken_off = False
+        self._touched_down = False  # landed in LAND/RTL: stay idle through a bounce
+
+    # ------------------------------------------------------------------ outputs
+
+    @property
+    def failsafe(self) -> bool:
+        return self._stage is not None
+
+    @property
+    def motors_on(self) -> bool:
+        return self.armed
+
+    @property
+    def reference_source(self) -> str:
+        if not self.armed:
+            return "idle"
+        if self.mode in _RESTING_MODES and (self._landed_since is not None or self._touched_down):
+            return "idle"
+        return _MODE_SOURCES[self.mode]
+
+    def drain_events(self) -> list[Event]:
+        events = list(self._events)
+        self._events.clear()
+        return events
+
+    def offboard_fresh(self, wall_t: float) -> bool:
+        """A setpoint arrived within COM_OF_LOSS_T wall seconds."""
+        last = self._last_setpoint_wall
+        return last is not None and wall_t - last <= self.failsafe_cfg.offboard_loss_timeout_s
+
+    # ------------------------------------------------------------------ commands
+
+    def arm(self, force: bool, now: Snapshot) -> CommandResult:
+        if self.armed:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already armed")
+        if not force and not now.landed:
+            return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Arming denied: not landed")
+        if not force and self.mode == OFFBOARD and not self.offboard_fresh(now.wall_t):
+            return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Arming denied: no offboard signal")
+        self.armed = True
+        self._stage = None
+        self._landed_since = now.sim_t if now.landed else None
+        self._taken_off = not now.landed
+        self._touched_down = False
+        self._say(SEVERITY_INFO, "Armed by external command" + (" (forced)" if force else ""))
+        return CommandResult(MAV_RESULT_ACCEPTED, "Armed")
+
+    def disarm(self, force: bool, now: Snapshot) -> CommandResult:
+        if not self.armed:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already disarmed")
+        if not force and not now.landed:
+            return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Disarming denied: not landed")
+        self._disarm(SEVERITY_INFO, "Disarmed by external command" + (" (forced)" if force else ""))
+        return CommandResult(MAV_RESULT_ACCEPTED, "Disarmed")
+
+    def set_mode(self, name: str, now: Snapshot) -> CommandResult:
+        """Switch to a mode by name (``fcu.mavlink.px4.MODES``); TAKEOFF, LAND and RTL as their commands."""
+        if name == TAKEOFF:
+            return self.takeoff(None, now)
+        if name == LAND:
+            return self.land(now)
+        if name == RTL:
+            return self.rtl(now)
+        if name not in (HOLD, POSCTL, OFFBOARD):
+            return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, f"Switching to {name} is not possible")
+        if name == self.mode and self._stage is None:
+            return CommandResult(MAV_RESULT_ACCEPTED, f"Already in {name}")
+        if name == OFFBOARD and not self.offboard_fresh(now.wall_t):
+            return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Offboard: no setpoint stream")
+        self._enter(name)
+        return CommandResult(MAV_RESULT_ACCEPTED, f"Mode {name}")
+
+    def takeoff(self, altitude_m: float | None, now: Snapshot) -> CommandResult:
+        """MAV_CMD_NAV_TAKEOFF to ``altitude_m`` above home (core z); None or NaN = MIS_TAKEOFF_ALT.
+
+        The caller converts PX4's param7 (AMSL) by subtracting the home altitude.
+        """
+        if not self.armed:
+            return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Takeoff denied: vehicle is disarmed")
+        if altitude_m is None or math.isnan(altitude_m):
+            altitude_m = self.failsafe_cfg.takeoff_alt_m
+        elif not 0.0 < altitude_m <= self.limits.fence_alt_max_m:
+            return self._refuse(MAV_RESULT_DENIED, f"Takeoff altitude {altitude_m:g} m out of range")
+        target = altitude_m if now.landed else max(altitude_m, now.position[2])
+        if self.mode == TAKEOFF and self._stage is None and target == self.takeoff_altitude_m:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already taking off")
+        self.takeoff_altitude_m = target
+        self._enter(TAKEOFF, f"Takeoff to {target:.1f} m")
+        return CommandResult(MAV_RESULT_ACCEPTED, f"Takeoff to {target:.1f} m")
+
+    def land(self, now: Snapshot) -> CommandResult:
+        if not self.armed:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already landed")
+        if self.mode == LAND and self._stage is None:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already landing")
+        self._enter(LAND, "Landing at current position")
+        return CommandResult(MAV_RESULT_ACCEPTED, "Landing")
+
+    def rtl(self, now: Snapshot) -> CommandResult:
+        if not self.armed:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already landed")
+        if self.mode == RTL and self._stage is None:
+            return CommandResult(MAV_RESULT_ACCEPTED, "Already returning")
+        self._enter(RTL, "Returning to launch")
+        return CommandResult(MAV_RESULT_ACCEPTED, "Returning to launch")
+
+    def offboard_setpoint(self, target: OffboardTarget, wall_t: float) -> None:
+        """A valid setpoint arrived (any mode): proof of life for the offboard gate, and the latest target."""
+        self._last_setpoint_wall = wall_t
+        self.offboard_target = target
+
+    def fault(self, reason: str, now: Snapshot) -> None:
+        """A numerical fault (``reason`` short, e.g. "Controller output not finite"): land, or disarm."""
+        if not self.armed:
+            return
+        if now.landed:
+            self._disarm(SEVERITY_CRITICAL, f"{reason}: disarmed")
+        elif not (self._stage == "fault" and self.mode == LAND):
+            self._set_mode(LAND)
+            self._stage = "fault"
+            self._say(SEVERITY_CRITICAL, f"{reason}: landing")
+
+    # ------------------------------------------------------------------ the step
+
+    def update(self, now: Snapshot) -> None:
+        """Once per control step: landed tracking, takeoff completion, auto-disarm, offboard failsafe."""
+        if not self.armed:
+            return
+        if now.landed:
+            if self._landed_since is None or self.mode == TAKEOFF:
+                self._landed_since = now.sim_t
+            if self.mode in (LAND, RTL):
+                self._touched_down = True
+        else:
+            self._landed_since = None
+            self._taken_off = True
+        if self.mode == TAKEOFF and not now.landed \
+                and now.position[2] >= self.takeoff_altitude_m - TAKEOFF_ALT_ACCEPT_M:
+            self._enter(HOLD, "Takeoff complete")
+        if self._landed_since is not None:
+            cfg = self.failsafe_cfg
+            limit, why = ((cfg.land_disarm_s, "Disarmed by landing") if self._taken_off
+                          else (cfg.auto_disarm_s, "Disarmed by auto preflight disarming"))
+            if now.sim_t - self._landed_since >= limit:
+                self._disarm(SEVERITY_INFO, why)
+                return
+        self._watch_offboard(now.wall_t)
+
+    def _watch_offboard(self, wall_t: float) -> None:
+        fresh = self.offboard_fresh(wall_t)
+        cfg = self.failsafe_cfg
+        if self._stage is None:
+            if self.mode == OFFBOARD and not fresh:
+                self._loss_wall = wall_t
+                self._set_mode(HOLD)
+                self._stage = "offboard-hold"
+                self._say(SEVERITY_CRITICAL, f"Failsafe: offboard lost, hold {cfg.offboard_loss_land_delay_s:g} s"
+                                             " then land")
+        elif self._stage in ("offboard-hold", "offboard-land"):
+            if fresh and self.resume_offboard:
+                self._enter(OFFBOARD, "Offboard signal regained")
+            elif self._stage == "offboard-hold" and wall_t - self._loss_wall >= cfg.offboard_loss_land_delay_s:
+                self._set_mode(LAND)
+                self._stage = "offboard-land"
+                self._say(SEVERITY_CRITICAL, "Failsafe: offboard lost, landing")
+
+    # ------------------------------------------------------------------ internals
+
+    def _enter(self, mode: str, text: str | None = None) -> None:
+        """A mode the user (or the mission logic) chose: it ends any failsafe."""
+        self._stage = None
+        self._set_mode(mode)
+        self._say(SEVERITY_INFO, text or f"Mode {mode}")
+
+    def _set_mode(self, mode: str) -> None:
+        if mode != self.mode:
+            self._touched_down = False
+        self.mode = mode
+
+    def _disarm(self, severity: int, text: str) -> None:
+        self.armed = False
+        self._stage = None
+        self._landed_since = None
+        self._taken_off = False
+        self._touched_down = False
+        self.mode = POSCTL if self.mode == POSCTL else HOLD
+        self._say(severity, text)
+
+    def _refuse(self, result: int, reason: str) -> CommandResult:
+        self._say(SEVERITY_CRITICAL, reason)  # PX4 reports refusals with mavlink_log_critical
+        return CommandResult(result, reason)
+
+    def _say(self, severity: int, text: str) -> None:
+        self._events.append(Event(severity, text))
