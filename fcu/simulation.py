@@ -13,9 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcu.config import Config
-from fcu.flight_core import FlightCore
+from fcu.control.cascade import ATTITUDE_REF
+from fcu.flight_core import U_CMD, FlightCore
 from fcu.metrics import tracking_metrics
+from fcu.plant import X, Z
 from fcu.trajectory import make_trajectory
+
+_ROW = 16  # floats recorded per step: p, p_ref, Θ, Θ_ref (3 each), U (4)
 
 
 class ExitStatus(enum.Enum):
@@ -53,25 +57,30 @@ def simulate(cfg: Config, *, seed: int | None = None) -> SimResult:
     seed = cfg.disturbance.seed if seed is None else seed
     core = FlightCore(cfg, position=position, yaw=start.yaw, seed=seed, airborne=True)
     steps = round(scenario.duration_s / core.dt)
-    plant, cascade, sample = core.plant, core.cascade, trajectory.sample
-    rows = []
-    append = rows.append
+    # What one step records, straight from the arrays the core's kernel writes (cheaper than the
+    # properties), in the order of History: p, p_ref, Θ, the raw Θ_ref of eq. (13), U as commanded.
+    state, registers, outputs = core.plant.state, core.cascade.registers, core.outputs
+    euler, sample, step = core.plant.euler, trajectory.sample, core.step
+    flat: list[float] = []
+    record = flat.extend
     status, reason = ExitStatus.COMPLETE, None
     wall0 = time.perf_counter()
     for _ in range(steps):
         ref = sample(core.t)
-        core.step(ref)
-        roll, pitch, yaw = plant.euler()
-        att_ref = cascade.attitude_ref
-        append((core.t, plant.x, plant.y, plant.z, ref.px, ref.py, ref.pz, roll, pitch, yaw,
-                att_ref[0], att_ref[1], att_ref[2], *core.u_cmd))
+        step(ref)
+        record(state[X:Z + 1].tolist())
+        record(ref[:3])
+        record(euler())
+        record(registers[ATTITUDE_REF].tolist())
+        record(outputs[U_CMD:U_CMD + 4].tolist())
         if core.fault is not None:
             status, reason = ExitStatus.DIVERGED, f"{core.fault} at t = {core.t:.3f} s"
             break
     wall = time.perf_counter() - wall0
-    data = np.array(rows, dtype=float)
-    history = History(data[:, 0], data[:, 1:4], data[:, 4:7], data[:, 7:10], data[:, 10:13], data[:, 13:17])
-    finite = status is ExitStatus.COMPLETE and bool(np.isfinite(data).all())
+    rows = np.array(flat, dtype=float).reshape(-1, _ROW)
+    t = np.arange(1, rows.shape[0] + 1) * core.dt  # core.t after each step: steps·dt
+    history = History(t, rows[:, 0:3], rows[:, 3:6], rows[:, 6:9], rows[:, 9:12], rows[:, 12:16])
+    finite = status is ExitStatus.COMPLETE and bool(np.isfinite(rows).all())
     metrics = {
         "controller": cfg.controller.type,
         "delay_s": cfg.delay.input_delay_s,
