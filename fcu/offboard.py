@@ -14,8 +14,10 @@ era), made stricter where PX4 trusts its sender:
   down, per axis.
 * At least one of position, velocity or acceleration must be set, else "no position, velocity or
   acceleration" (PX4: "SET_POSITION_TARGET_LOCAL_NED invalid").
-* The FORCE bit (512) is always rejected (PX4 rejects it only together with an acceleration).  The
-  fixed-wing bits above 4095 are ignored, as a PX4 multicopter does.
+* The FORCE bit (512) with an acceleration is rejected (the acceleration would be a force), as PX4
+  does; with the acceleration ignored it means nothing and is accepted, as PX4 does, because the
+  common pymavlink "position only" mask 0b0000_1111_1111_1000 (4088) sets it.  The fixed-wing bits above
+  4095 are ignored, as a PX4 multicopter does.
 * Unlike PX4: NaN or inf in a used field, a position outside the fence (horizontal radius around home,
   maximum altitude) and a velocity or acceleration beyond the limits are rejected, naming the field.
   Positions below the ground are accepted: the ground stops the vehicle.
@@ -137,7 +139,7 @@ def parse_position_target(
 
     if all(math.isnan(v) for v in (n, e, d, vn, ve, vd, an, ae, ad)):
         return Rejection("no position, velocity or acceleration")
-    if type_mask & FORCE_SET:
+    if type_mask & FORCE_SET and not all(math.isnan(v) for v in (an, ae, ad)):
         return Rejection("force setpoints not supported")
 
     problem = _check_ranges(n, e, d, vn, ve, vd, an, ae, ad, limits, home_fence or Fence.from_limits(limits))

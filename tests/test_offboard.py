@@ -138,9 +138,15 @@ def test_unsupported_frame_is_rejected():
     assert parse(0, POSITION_ONLY) == Rejection("coordinate frame 0 unsupported")
 
 
-def test_force_bit_is_rejected():
+def test_force_bit_with_an_acceleration_is_rejected():
     assert parse(LOCAL_NED, ACCEL_ONLY | 512, acc=(0, 0, 1)) == Rejection("force setpoints not supported")
-    assert parse(LOCAL_NED, POSITION_ONLY | 512) == Rejection("force setpoints not supported")
+    assert parse(LOCAL_NED, POSITION_VELOCITY_ACCEL | 512) == Rejection("force setpoints not supported")
+
+
+def test_force_bit_without_an_acceleration_is_accepted_like_px4():
+    """0b0000_1111_1111_1000 (4088), a common pymavlink 'position only' mask, sets FORCE; PX4 flies it."""
+    t = parse(LOCAL_NED, 0b0000_1111_1111_1000, pos=(1.0, 0.0, -2.0))
+    assert isinstance(t, OffboardTarget) and (t.px, t.pz) == (1.0, 2.0) and unset(t.ax, t.ay, t.az)
 
 
 @pytest.mark.parametrize("field,kwargs", [
@@ -204,7 +210,7 @@ def test_fixed_wing_bits_above_the_mask_are_ignored():
 
 
 def test_every_rejection_fits_a_statustext():
-    reasons = [parse(9, 0).reason, parse(LOCAL_NED, 512).reason, parse(LOCAL_NED, IGNORE_ALL).reason,
+    reasons = [parse(9, 0).reason, parse(LOCAL_NED, ACCEL_ONLY | 512).reason, parse(LOCAL_NED, IGNORE_ALL).reason,
                parse(LOCAL_NED, 0, pos=(0.0, 0.0, -1e9)).reason,
                parse(LOCAL_NED, 0, yaw_rate=NAN).reason,
                parse(LOCAL_NED, POSITION_ONLY, pos=(1e6, 1e6, -1e6)).reason,
