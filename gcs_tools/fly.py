@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import logging
 import math
 import os
@@ -61,19 +62,22 @@ def setpoint_ned(ref: Reference) -> Setpoint:
 class SimClock:
     """The FCU's simulated clock, estimated from telemetry stamps and their wall-clock arrival.
 
-    ``now(wall_s)`` extrapolates the newest stamp by the speed factor fitted over the last
-    ``window_s`` of wall time.  Stamps are taken when the FCU sends, so the estimate trails the
-    FCU by the downlink delay; the setpoint lead makes up for it.  Pure: times are passed in.
+    The speed factor is fitted over the last ``window_s`` of wall time.  Arrival latency only ever
+    delays a stamp, so the least-delayed of the last ``anchors`` stamps (the largest
+    sim - speed·wall) anchors the clock; that removes most of the receive jitter.  Stamps are taken
+    when the FCU sends, so the estimate trails the FCU by the downlink delay; the setpoint lead
+    makes up for it.  Pure: times are passed in.
     """
 
-    def __init__(self, window_s: float = 2.0) -> None:
+    def __init__(self, window_s: float = 4.0, anchors: int = 50) -> None:
         self._samples: deque[tuple[float, float]] = deque()
         self._window_s = window_s
+        self._anchors = anchors
         self.speed = 1.0  # simulated s per wall s
 
     def observe(self, sim_s: float, wall_s: float) -> None:
         if self._samples and sim_s <= self._samples[-1][0]:
-            return
+            return  # a stamp seen already (several messages per tick) or a reordered datagram
         self._samples.append((sim_s, wall_s))
         while len(self._samples) > 2 and wall_s - self._samples[0][1] > self._window_s:
             self._samples.popleft()
@@ -84,8 +88,9 @@ class SimClock:
     def now(self, wall_s: float) -> float:
         if not self._samples:
             return 0.0
-        sim, wall = self._samples[-1]
-        return sim + max(0.0, wall_s - wall) * self.speed
+        speed = self.speed
+        recent = itertools.islice(reversed(self._samples), self._anchors)
+        return speed * wall_s + max(sim - speed * wall for sim, wall in recent)
 
 
 class CsvTrajectory:

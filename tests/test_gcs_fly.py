@@ -194,3 +194,97 @@ def test_zenoh_record_of_a_live_peer_and_of_nobody(tmp_path):
 
     with pytest.raises(ValueError, match="fcu/7/alive not seen"):
         ZenohRecorder.open(f"tcp/127.0.0.1:{_free_tcp_port()}", 7, tmp_path, time.time, timeout_s=0.5)
+
+
+# ------------------------------------------------------------------------- against a real `fcu run`
+
+
+def _fly(port: int, out: Path, *extra: str, timeout: float = 150.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "gcs_tools", "fly", "--connect", f"udpin:127.0.0.1:{port}", "--out", str(out), *extra],
+        capture_output=True, text=True, timeout=timeout, cwd=REPO, stdin=subprocess.DEVNULL,
+    )
+
+
+def _daemon_for_gcs(fcu_daemon, *extra: str):
+    """``fcu run`` whose API link goes to a free port for gcs fly; started once its GCS link is heard."""
+    port = _free_udp_port()
+    fcu = fcu_daemon("--api-udp", f"127.0.0.1:{port}", *extra, wait_heartbeat=None)
+    fcu.gcs.heartbeat(timeout=10.0, what="(first one, GCS link)")
+    return fcu, port
+
+
+def _tlog_messages(path: Path) -> list:
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path))
+    msgs = []
+    while (m := log.recv_msg()) is not None:
+        if m.get_type() != "BAD_DATA":
+            msgs.append(m)
+    log.close()
+    return msgs
+
+
+def test_paper_trajectory_over_mavlink_full_pipeline(fcu_daemon, tmp_path):
+    from fcu.figures import FIGURE_NAMES
+
+    fcu, port = _daemon_for_gcs(fcu_daemon, "--config", str(REPO / "configs" / "paper.yaml"), "--speed-factor", "4")
+    out = tmp_path / "flight"
+    proc = _fly(port, out, "--trajectory", "paper", "--duration", "20")
+    assert proc.returncode == 0, proc.stdout + proc.stderr + fcu.diagnose()
+    assert "Traceback" not in proc.stderr
+
+    msgs = _tlog_messages(out / "flight.tlog")
+    from_fcu = {m.get_type() for m in msgs if m.get_srcSystem() == 1}
+    from_gcs = [m for m in msgs if m.get_srcSystem() == 255]
+    assert {"HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED", "COMMAND_ACK"} <= from_fcu
+    setpoints = [m for m in from_gcs if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+    full = [m for m in setpoints if m.type_mask == 0b1000_0000_0000]  # position + velocity + acceleration + yaw
+    assert len(full) > 100, "the trajectory's setpoints are in the tlog"
+    # 20 s of simulated trajectory at a speed factor of 4 streams ~5 s of wall time at 50 Hz; the
+    # setpoints follow the FCU's clock (time_boot_ms), not the ground station's.
+    span_ms = full[-1].time_boot_ms - full[0].time_boot_ms
+    assert 19_000 < span_ms < 20_500
+    commands = {m.command for m in from_gcs if m.get_type() == "COMMAND_LONG"}
+    assert {mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, mavlink2.MAV_CMD_NAV_TAKEOFF, mavlink2.MAV_CMD_DO_SET_MODE,
+            mavlink2.MAV_CMD_NAV_LAND} <= commands
+    last_hb = [m for m in msgs if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1][-1]
+    assert not last_hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED, "landed and disarmed"
+
+    cols = read_flight_csv(out)
+    traj = cols["phase"] == "trajectory"
+    assert np.count_nonzero(traj) > 500  # ~100 Hz of simulated time for 20 s
+    assert cols["traj_t_s"][traj][-1] == pytest.approx(20.0, abs=0.05)
+    for name in FIGURE_NAMES:
+        assert (out / name).stat().st_size > 10_000
+    import json
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["position_rmse_after_5s_m"] < 0.03, metrics
+    assert metrics["time_into_0p05m_tube_s"] is not None
+    info = json.loads((out / "flight.json").read_text())
+    assert info["result"] == "ok" and info["connection"]["fcu_sysid"] == 1
+    assert info["fcu_speed_factor_estimate"] == pytest.approx(4.0, rel=0.15)
+    assert 0.035 < info["setpoint_lead_s"] < 0.08, "the round trip: 20 ms each way, in simulated time"
+
+
+def test_refused_offboard_names_the_step_and_the_result_then_lands(fcu_daemon, tmp_path):
+    # A fence of 0.5 m around home: the circle's start point (1 m north) is refused, so the FCU never
+    # sees a valid setpoint stream and refuses OFFBOARD, as PX4 does.
+    config = tmp_path / "fence.yaml"
+    config.write_text("limits:\n  fence_radius_m: 0.5\n")
+    fcu, port = _daemon_for_gcs(fcu_daemon, "--config", str(config), "--speed-factor", "4")
+    out = tmp_path / "refused"
+    proc = _fly(port, out, "--trajectory", "circle", "--no-plot", timeout=90.0)
+    assert proc.returncode == 1, proc.stdout + proc.stderr + fcu.diagnose()
+    first = proc.stderr.splitlines()[0]
+    assert first.startswith("gcs fly: OFFBOARD rejected: TEMPORARILY_REJECTED"), proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "landed and disarmed" in proc.stderr, "a refusal in the air lands first"
+    msgs = _tlog_messages(out / "flight.tlog")
+    last_hb = [m for m in msgs if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1][-1]
+    assert not last_hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    import json
+
+    assert json.loads((out / "flight.json").read_text())["result"].startswith("error: OFFBOARD rejected")

@@ -1,0 +1,50 @@
+"""The short pymavlink example `gcs_tools/square.py` flies its 2 m square against a real `fcu run`."""
+
+from __future__ import annotations
+
+import math
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+REPO = Path(__file__).resolve().parents[1]
+CORNERS_NED = [(2.0, 0.0, -2.0), (2.0, 2.0, -2.0), (0.0, 2.0, -2.0)]
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_square_example_flies_the_square_and_lands(fcu_daemon):
+    port = _free_udp_port()
+    fcu = fcu_daemon("--api-udp", f"127.0.0.1:{port}", "--speed-factor", "4", wait_heartbeat=None)
+    watcher = fcu.gcs  # the GCS link sees the same vehicle while the example flies on the API link
+    watcher.heartbeat(timeout=10.0, what="(first one, GCS link)")
+    proc = subprocess.Popen([sys.executable, "-m", "gcs_tools.square", "--connect", f"udpin:127.0.0.1:{port}"],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL)
+    closest = [math.inf] * len(CORNERS_NED)
+    deadline = time.monotonic() + 120.0
+    try:
+        while proc.poll() is None and time.monotonic() < deadline:
+            for msg in watcher.messages(0.2):
+                if msg.get_type() == "LOCAL_POSITION_NED":
+                    for i, corner in enumerate(CORNERS_NED):
+                        closest[i] = min(closest[i], math.dist((msg.x, msg.y, msg.z), corner))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, out + err + fcu.diagnose()
+    assert out.strip().splitlines()[-1] == "landed and disarmed"
+    assert max(closest) < 0.1, f"closest approach to each corner (m): {closest}"
+    hb = watcher.heartbeat(timeout=3.0)
+    assert not hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    on_ground = watcher.wait_for("LOCAL_POSITION_NED", timeout=2.0)
+    assert abs(on_ground.z) < 0.05 and math.hypot(on_ground.x, on_ground.y) < 0.2, "back on the ground near home"
