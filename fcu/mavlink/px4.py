@@ -213,6 +213,7 @@ _PARAMS: tuple[tuple[str, str, str, float, float, str], ...] = (
     ("MPC_ACC_UP_MAX", "float", "limits.z_acc_max_m_s2", 0.1, 20, "vertical acceleration limit, m/s^2"),
     ("MPC_JERK_MAX", "float", "limits.jerk_max_m_s3", 0.1, 100, "jerk limit, m/s^3"),
     ("MPC_LAND_SPEED", "float", "limits.land_speed_m_s", 0.1, 5, "landing descent speed, m/s"),
+    ("MPC_YAWRAUTO_MAX", "float", "limits.yaw_rate_max_deg_s", 1, 360, "reference yaw rate limit, deg/s"),
     ("GF_MAX_HOR_DIST", "float", "limits.fence_radius_m", 1, 10000, "fence: horizontal distance from home, m"),
     ("GF_MAX_VER_DIST", "float", "limits.fence_alt_max_m", 1, 10000, "fence: altitude above home, m"),
     ("COM_OF_LOSS_T", "float", "failsafe.offboard_loss_timeout_s", 0.1, 60, "offboard loss timeout, s (wall)"),
