@@ -8,23 +8,28 @@ A script, not a test: ``python bench/bench_core.py [--runs N] [--json FILE] [--n
 * ``realtime_factor``: simulated / wall seconds of ``simulate(load_config("configs/paper.yaml"))``
   (20 s at 1 kHz, the figure ``fcu sim`` prints), median of ``--runs`` runs, with its tracking error
   so that a speed-up that changed the flight shows;
-* ``breakdown_us``: µs per step of each component, timed in the real closed loop through the
-  components' own Python entry points (``Cascade.update``, ``delay.push``, ``Mixer.allocate``,
-  ``plant.step``, ...), one ``perf_counter`` pair around each, the pair's own cost subtracted.  This
-  loop does what one ``FlightCore.step`` does, call by call, and is checked to end in the very
-  same state; ``FlightCore.step`` itself runs all of it in one compiled call, so its figure is
-  smaller than the sum;
+* ``breakdown_us``: µs per step of the paper flight: the trajectory sample; the Python part of
+  ``FlightCore.step``; the dispatch of its one kernel call (a compiled no-op with the same
+  parameters); the kernel's compiled work (kernel call minus dispatch), then split by piece
+  (controller with its attitude feedback, delay, mixer, plant, checks): the recorded flight is
+  replayed through each piece alone in a compiled loop, each fed what the piece before produced,
+  and must end in the very state ``FlightCore.step`` ended in; and what ``simulate`` spends per
+  step on recording the history.  Every figure is a loop over all steps timed as a whole.  (On an
+  older checkout without the compiled kernel: each component through its Python entry point,
+  ``Cascade.update``, ``plant.step``, ..., one ``perf_counter`` pair around each);
 * ``startup_s``: wall time of ``python -m fcu sim --duration 0.1`` with an empty compile cache (cold:
   what a fresh clone pays once) and again with that cache filled (warm), in a private cache
   directory (``NUMBA_CACHE_DIR``), so the checkout's own cache is left alone.
 
-Only the public API is used, so the same script measures an older checkout (``PYTHONPATH=...``).
+The figures other than the breakdown use only the public API, so the same script measures an
+older checkout (copy it there and run it with ``PYTHONPATH`` on that checkout).
 Take the median of a few runs on a quiet machine: the figures move by 10-20 % under load.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -67,7 +72,140 @@ def realtime_factor(cfg) -> tuple[float, float]:  # noqa: ANN001
 
 
 def breakdown(cfg, steps: int) -> dict[str, float]:  # noqa: ANN001
-    """µs per step of each component in the closed loop (control at every plant step, as in the paper)."""
+    """µs per step on the paper scenario (control at every plant step)."""
+    import fcu.flight_core as fc
+
+    if not hasattr(fc, "interpreted_core_step"):
+        return python_api_breakdown(cfg, steps)  # an older checkout: no compiled kernel
+    core, trajectory = _start(cfg)
+    refs = [trajectory.sample(k * core.dt) for k in range(steps)]
+    result = {"trajectory sample": _loop_us(lambda: [trajectory.sample(k * core.dt) for k in range(steps)], steps)}
+    step = core.step
+    step_us = _loop_us(lambda: [step(ref) for ref in refs], steps)
+    core, _ = _start(cfg)
+    core.cascade.reset(core.plant.euler())
+    arrays, advance, kernel, noop = core._arrays, core.disturbance.advance, fc.core_step, _noop_like(fc.interpreted_core_step)
+    kernel_us = _loop_us(lambda: [kernel(fc.UPDATE, advance(), *arrays, *ref) for ref in refs], steps)
+    noop_us = _loop_us(lambda: [noop(fc.UPDATE, 0, *arrays, *ref) for ref in refs], steps)
+    result["FlightCore.step: Python part"] = step_us - kernel_us
+    result["  kernel call: dispatch"] = noop_us
+    result["  kernel call: compiled work"] = kernel_us - noop_us
+    result.update(_replay(cfg, refs))
+    return result
+
+
+def _loop_us(fn, steps: int) -> float:  # noqa: ANN001
+    t0 = time.perf_counter()
+    fn()
+    return 1e6 * (time.perf_counter() - t0) / steps
+
+
+@functools.cache
+def _noop_like(fn):  # noqa: ANN001, ANN202
+    """A compiled function with ``fn``'s parameters that does nothing: the cost of calling one."""
+    from numba import njit
+
+    params = ", ".join(fn.__code__.co_varnames[: fn.__code__.co_argcount])
+    return njit(eval(f"lambda {params}: None"))  # noqa: S307 - a bench helper on our own names
+
+
+@functools.cache
+def _replayers() -> dict:
+    """Compiled loops that replay one recorded flight through one piece of core_step each."""
+    from numba import njit
+
+    import fcu.flight_core as fc
+    from fcu.control.cascade import cascade_update
+    from fcu.delay import delay_push
+    from fcu.mixer import allocate
+    from fcu.plant import DPX, VX, VY, VZ, X, Y, Z, euler_and_rates, plant_step
+
+    @njit
+    def controller(states, refs, c, reg, par, u):  # noqa: ANN001, ANN202
+        for k in range(states.shape[0]):
+            s, r = states[k], refs[k]
+            roll, pitch, psi, droll, dpitch, dpsi = euler_and_rates(s, c)
+            u[k] = cascade_update(reg, par, (s[X], s[Y], s[Z]), (s[VX], s[VY], s[VZ]), (roll, pitch, psi),
+                                  (droll, dpitch, dpsi), (r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]), r[9])
+
+    @njit
+    def delay(u, line, state, segments, counts):  # noqa: ANN001, ANN202
+        for k in range(u.shape[0]):
+            n, first, second = delay_push(line, state, (u[k, 0], u[k, 1], u[k, 2], u[k, 3]))
+            counts[k] = n
+            segments[k, 0, 0] = first[0]
+            segments[k, 1, 0] = second[0]
+            for i in range(4):
+                segments[k, 0, 1 + i] = first[1][i]
+                segments[k, 1, 1 + i] = second[1][i]
+
+    @njit
+    def mixer(segments, counts, par, applied):  # noqa: ANN001, ANN202
+        for k in range(counts.shape[0]):
+            for j in range(counts[k]):
+                seg = segments[k, j]
+                _, a, _ = allocate(par, seg[1], seg[2], seg[3], seg[4])
+                applied[k, j] = a
+
+    @njit
+    def plant(s, c, disturbances, segments, counts, applied):  # noqa: ANN001, ANN202
+        for k in range(counts.shape[0]):
+            s[DPX:DPX + 6] = disturbances[k]
+            for j in range(counts[k]):
+                a = applied[k, j]
+                plant_step(s, c, segments[k, j, 0], a[0], a[1], a[2], a[3])
+
+    @njit
+    def checks(states, c):  # noqa: ANN001, ANN202
+        faults = 0
+        for k in range(states.shape[0]):
+            faults += fc._divergence(states[k], c) != 0
+        return faults
+
+    return {"controller": controller, "delay": delay, "mixer": mixer, "plant": plant, "checks": checks}
+
+
+def _replay(cfg, refs) -> dict[str, float]:  # noqa: ANN001
+    """The kernel's compiled work split by piece: one real flight is recorded, then replayed through
+    each piece on its own in a compiled loop (one call for all steps, so no dispatch in the figure),
+    each piece fed what the previous one produced; the replayed flight must end in the very state
+    FlightCore.step ended in."""
+    import numpy as np
+
+    from fcu.flight_core import U_CMD
+    from fcu.plant import DPX
+
+    replay = _replayers()
+    core, _ = _start(cfg)
+    n = len(refs)
+    states, u_cmd, disturbances = np.empty((n, core.plant.state.size)), np.empty((n, 4)), np.empty((n, 6))
+    state0 = core.plant.state.copy()
+    for k, ref in enumerate(refs):
+        states[k] = core.plant.state
+        core.step(ref)
+        u_cmd[k] = core.outputs[U_CMD:U_CMD + 4]
+        disturbances[k] = core.plant.state[DPX:DPX + 6]
+    fresh, _ = _start(cfg)
+    fresh.cascade.reset(fresh.plant.euler())
+    c, reg, par = fresh.plant.constants, fresh.cascade.registers, fresh.cascade.params
+    ref_rows = np.array([tuple(r) for r in refs], dtype=float)
+    u, segments, counts, applied = np.empty((n, 4)), np.zeros((n, 2, 5)), np.zeros(n, dtype=np.int64), np.zeros((n, 2, 4))
+    s = state0.copy()
+    runs = {
+        "controller": lambda: replay["controller"](states, ref_rows, c, reg, par, u),
+        "delay": lambda: replay["delay"](u_cmd, fresh.delay.line, fresh.delay.state, segments, counts),
+        "mixer": lambda: replay["mixer"](segments, counts, fresh.mixer.params, applied),
+        "plant": lambda: replay["plant"](s, c, disturbances, segments, counts, applied),
+        "checks": lambda: replay["checks"](states, c),
+    }
+    out = {f"    {name}": _loop_us(run, n) for name, run in runs.items()}
+    if u.tolist() != u_cmd.tolist() or s.tolist() != core.plant.state.tolist():
+        raise SystemExit("the replay no longer does what FlightCore.step does")
+    return out
+
+
+def python_api_breakdown(cfg, steps: int) -> dict[str, float]:  # noqa: ANN001
+    """µs per step of each component through its own Python entry point, in the closed loop."""
     pc = time.perf_counter
     pair = min(_pair_cost() for _ in range(5))
     core, trajectory = _start(cfg)
@@ -174,11 +312,14 @@ def main() -> int:
     report["realtime_factor"] = statistics.median(r for r, _ in runs)
     report["realtime_factor_runs"] = [round(r, 1) for r, _ in runs]
     report["position_rmse_after_5s_m"] = runs[0][1]
-    breakdown(cfg, 10)  # compiles the entry points it calls (only core_step is cached on disk)
-    parts = [breakdown(cfg, steps) for _ in range(max(1, args.runs // 2))]
+    breakdown(cfg, 10)  # compiles what the breakdown calls
+    parts = [breakdown(cfg, steps) for _ in range(args.runs)]
     report["breakdown_us"] = {name: statistics.median(p[name] for p in parts) for name in parts[0]}
     report["flight_core_step_us"] = 1e6 / report["steps_per_s"]
     report["simulate_step_us"] = 1e6 / (report["realtime_factor"] * cfg.rates.plant_hz)
+    if "trajectory sample" in report["breakdown_us"]:
+        report["breakdown_us"]["simulate: recording the history"] = (
+            report["simulate_step_us"] - report["flight_core_step_us"] - report["breakdown_us"]["trajectory sample"])
 
     print(f"paper scenario, {steps} steps at {cfg.rates.plant_hz:g} Hz, Python {report['python']}, median of {args.runs}")
     if "startup_s" in report:
@@ -191,9 +332,9 @@ def main() -> int:
     print(f"  simulate(paper.yaml)     {report['realtime_factor']:.0f}x real time  ({report['simulate_step_us']:.2f} us/step;"
           f" runs {report['realtime_factor_runs']})")
     print(f"                           position_rmse_after_5s_m = {report['position_rmse_after_5s_m']:.5f}")
-    print("  per component, us/step, each through its own Python entry point in the real loop:")
+    print("  breakdown, us/step (kernel pieces: replayed in compiled loops):")
     for name, value in report["breakdown_us"].items():
-        print(f"    {name:20s} {value:7.2f}")
+        print(f"    {name:32s} {value:7.2f}")
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     ok = math.isfinite(report["realtime_factor"])

@@ -12,8 +12,8 @@ that step, as segments ``[(duration_s, U), ...]`` that add up to the step.
   and a 1 ms step), and the plant receives the step's mean of η − u, the exact integral of the
   model's output over the step.
 
-Both keep their state in two arrays that the compiled :func:`delay_push` works on (the flight core's
-step kernel calls it): ``line`` (rows of U) and ``state`` (slots below).
+Both keep their state in two arrays that :func:`delay_push` works on (numba compiles it into the
+flight core's step kernel): ``line`` (rows of U) and ``state`` (slots below).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 U4 = tuple[float, float, float, float]
 
@@ -33,8 +33,8 @@ TRANSPORT, PADE = 0.0, 1.0    # values of state[MODEL]
 ETA, LAST = 0, 1              # Padé line rows: η, the last output
 
 
-@njit
-def delay_push(line, state, u):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def delay_push(line, state, u):  # noqa: ANN001, ANN201 - kernel
     """Push the input ``u`` (4-tuple) of the step starting now.  Returns (n, (d0, U0), (d1, U1)): the
     plant receives U0 for d0 seconds, then, if n == 2, U1 for d1 seconds."""
     dt = state[DT]

@@ -3,28 +3,32 @@
 Pure: simulated time advances by ``dt`` per :meth:`FlightCore.step`; nothing here reads a clock or
 does I/O.  ``fcu sim`` and the ``fcu run`` daemon both drive this class.  Core frame NWU/FLU.
 
-A step is one call of the compiled kernel :func:`core_step`, which runs the pieces' own compiled
+A step is one call of the kernel :func:`core_step`, compiled by numba, which runs the pieces' own
 functions (:func:`~fcu.control.cascade.cascade_update`, :func:`~fcu.delay.delay_push`,
 :func:`~fcu.mixer.allocate`, :func:`~fcu.plant.plant_step`) on their arrays in place; the Python
-objects (``plant``, ``cascade``, ``delay``, ...) read those arrays out.
+objects (``plant``, ``cascade``, ``delay``, ...) read those arrays out.  See :func:`compile_kernel`
+for when it is compiled; until then the same kernel runs interpreted.
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import threading
+import types
 from pathlib import Path
 
 import numba
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 from numba.core.dispatcher import Dispatcher
 
 from fcu.config import Config
 from fcu.control.cascade import Cascade, cascade_update
 from fcu.delay import delay_push, make_input_delay
 from fcu.disturbance import Disturbance
-from fcu.mixer import Mixer, allocate, rotor_thrusts
+from fcu.mixer import Mixer, allocate
 from fcu.plant import DPX, VX, VY, VZ, X, Y, Z, body_rates, euler_and_rates, is_finite, make_plant, plant_step
 from fcu.reference import Reference
 
@@ -51,7 +55,7 @@ FAULTS = {
 }
 
 
-@njit
+@register_jitable
 def _apply(out, s, c, mixer, duration, u):  # noqa: ANN001, ANN202
     """One segment of the step: rotor limits, then the plant for ``duration`` s; True if saturated."""
     thrusts, applied, saturated = allocate(mixer, u[0], u[1], u[2], u[3])
@@ -62,7 +66,7 @@ def _apply(out, s, c, mixer, duration, u):  # noqa: ANN001, ANN202
     return saturated
 
 
-@njit
+@register_jitable
 def _divergence(s, c):  # noqa: ANN001, ANN202
     """0, or the code of the first divergence found."""
     if not is_finite(s):
@@ -76,15 +80,16 @@ def _divergence(s, c):  # noqa: ANN001, ANN202
 
 
 def _kernel_sources(fn, seen: set | None = None) -> set[str]:  # noqa: ANN001
-    """The source files of ``fn`` and of every compiled function it calls, recursively."""
+    """The source files of ``fn`` and of every fcu function it calls, recursively."""
     seen = set() if seen is None else seen
     files = {fn.__code__.co_filename}
     for name in fn.__code__.co_names:
-        callee = fn.__globals__.get(name)
-        py_func = getattr(callee, "py_func", None)
-        if isinstance(callee, Dispatcher) and py_func not in seen:
-            seen.add(py_func)
-            files |= _kernel_sources(py_func, seen)
+        obj = fn.__globals__.get(name)
+        if isinstance(obj, types.ModuleType) and obj.__name__.startswith("fcu."):
+            files.add(obj.__file__)
+        elif isinstance(obj, types.FunctionType) and obj.__module__.startswith("fcu.") and obj not in seen:
+            seen.add(obj)
+            files |= _kernel_sources(obj, seen)
     return files
 
 
@@ -96,12 +101,13 @@ def _fingerprint(files: set[str]) -> str:
 
 
 def _make_core_step():  # noqa: ANN202
-    """The kernel :func:`core_step`, compiled with numba's on-disk cache (``__pycache__``).
+    """The kernel: (interpreted, compiled with numba's on-disk cache in ``__pycache__``).
 
-    Only this entry point is cached; the functions it calls are compiled with it (not cached on
-    their own), so the cached machine code holds all of them.  numba checks only the cached
-    function's own file for changes, so ``sources``, the hash of every source file involved, is a
-    closure variable of the kernel, which numba puts in the cache key: an edit anywhere recompiles.
+    The functions it calls are plain Python functions that numba compiles into it
+    (``register_jitable``), so the cached machine code holds all of them, and the interpreted
+    kernel runs them as Python, with the same results.  numba checks only this file for changes,
+    so ``sources``, the hash of every source file involved, is a closure variable of the kernel,
+    which numba puts in the cache key: an edit in any of them recompiles.
     """
     sources = None  # set below, before the first compile
 
@@ -138,24 +144,48 @@ def _make_core_step():  # noqa: ANN202
         return fault
 
     sources = _fingerprint(_kernel_sources(core_step))
-    return njit(cache=True)(core_step)
+    return core_step, njit(cache=True)(core_step)
 
 
-core_step = _make_core_step()
+interpreted_core_step, core_step = _make_core_step()
+_kernel = interpreted_core_step  # what FlightCore.step calls: core_step once compiled
+_compiling: threading.Thread | None = None
+_compile_error: BaseException | None = None
+_compile_lock = threading.Lock()
 
 
-def compile_kernel() -> None:
-    """Compile :func:`core_step`, or load it from the cache (~0.1 s; ~4 s to compile from cold),
-    then stop compiling: a reference given as ints is converted rather than compiled for anew.
+def compile_kernel(*, wait: bool = True) -> bool:
+    """Get the compiled :func:`core_step` ready: loaded from the cache (~0.1 s), or compiled (~4 s:
+    the first run after a fresh clone or an edit of a kernel module).  Returns whether it is ready.
 
-    :class:`FlightCore` calls it; a daemon can call it earlier (e.g. in a thread) to take the
-    first-run compile off its critical path.
+    ``wait=False`` does it in a background thread and returns at once; until it is ready,
+    :meth:`FlightCore.step` runs the very same kernel interpreted (same results, ~15x real time).
+    A daemon that must answer within a second of starting calls this first; otherwise the first
+    :class:`FlightCore` does it and waits.
     """
-    if not isinstance(core_step, Dispatcher) or core_step.signatures:
-        return  # NUMBA_DISABLE_JIT, or done
-    vec, mat, f8, i8 = numba.float64[::1], numba.float64[:, ::1], numba.float64, numba.int64
-    core_step.compile((i8, i8, vec, vec, mat, vec, mat, vec, vec, mat, vec) + (f8,) * 11)
-    core_step.disable_compile()
+    global _compiling
+    with _compile_lock:
+        if _compiling is None:
+            _compiling = threading.Thread(target=_compile, name="fcu-kernel-compile", daemon=True)
+            _compiling.start()
+    if wait:
+        _compiling.join()
+        if _compile_error is not None:
+            raise _compile_error
+    return _kernel is core_step
+
+
+def _compile() -> None:
+    global _kernel, _compile_error
+    try:
+        if isinstance(core_step, Dispatcher):  # not under NUMBA_DISABLE_JIT
+            vec, mat, f8, i8 = numba.float64[::1], numba.float64[:, ::1], numba.float64, numba.int64
+            core_step.compile((i8, i8, vec, vec, mat, vec, mat, vec, vec, mat, vec) + (f8,) * 11)
+            # one specialisation: a reference given as ints is converted, not compiled for anew
+            core_step.disable_compile()
+        _kernel = core_step
+    except BaseException as err:  # noqa: BLE001 - kept for compile_kernel(wait=True) to raise
+        _compile_error = err
 
 
 class FlightCore:
@@ -176,7 +206,8 @@ class FlightCore:
         seed: int | None = None,
         airborne: bool = False,
     ) -> None:
-        compile_kernel()
+        if _compiling is None:
+            compile_kernel()
         self.cfg = cfg
         self.dt = 1.0 / cfg.rates.plant_hz
         self.control_every = round(cfg.rates.plant_hz / cfg.rates.control_hz)
@@ -192,8 +223,7 @@ class FlightCore:
         self.outputs = np.zeros(N_OUTPUTS)
         self.outputs[U_CMD:U_CMD + 4] = u_cmd
         self.outputs[U_APPLIED:U_APPLIED + 4] = u_cmd
-        # (interpreted: a compiled call from Python here would compile it anew in every process)
-        self.outputs[ROTORS:ROTORS + 4] = getattr(rotor_thrusts, "py_func", rotor_thrusts)(self.mixer.params, *u_cmd)
+        self.outputs[ROTORS:ROTORS + 4] = self.mixer.rotor_thrusts(*u_cmd)
         self.engaged = False
         self.fault: str | None = None
         self._bind()
@@ -236,7 +266,7 @@ class FlightCore:
             mode = UPDATE
         else:
             mode = UPDATE if self.steps % self.control_every == 0 else HOLD
-        fault = core_step(mode, self.disturbance.advance(), *self._arrays, *ref)
+        fault = _kernel(mode, self.disturbance.advance(), *self._arrays, *ref)
         if fault:
             if fault == CONTROLLER_FAULT:
                 self.fault = FAULTS[fault]

@@ -7,8 +7,9 @@ Rotor thrust T_i = k_t ω_i² (N).  With the Bouabdallah/Labbadi numbering (EQUA
     U_θ = l (T3 − T1)
     U_ψ = (k_w / k_t) (−T1 + T2 − T3 + T4)
 
-The functions are compiled (the flight core's step kernel calls them) on a parameter vector
-(slots ``ARM``, ``YAW_RATIO``, ``T_MIN``, ``T_MAX``; no limit is ∓inf); :class:`Mixer` wraps them.
+The functions work on a parameter vector (slots ``ARM``, ``YAW_RATIO``, ``T_MIN``, ``T_MAX``; no
+limit is ∓inf), plain Python that numba compiles into the flight core's step kernel
+(``register_jitable``); :class:`Mixer` wraps them.
 """
 
 from __future__ import annotations
@@ -16,15 +17,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu.config import VehicleConfig
 
 ARM, YAW_RATIO, T_MIN, T_MAX = range(4)
 
 
-@njit
-def rotor_thrusts(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def rotor_thrusts(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - kernel
     """Inverse of eq. (3): the rotor thrusts (N) that produce U exactly (may be negative: infeasible)."""
     a = 0.25 * ut
     b = 0.5 * uphi / par[ARM]
@@ -33,8 +34,8 @@ def rotor_thrusts(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - compil
     return a - c - d, a - b + d, a + c - d, a + b + d
 
 
-@njit
-def rotor_inputs(par, t1, t2, t3, t4):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def rotor_inputs(par, t1, t2, t3, t4):  # noqa: ANN001, ANN201 - kernel
     """Eq. (3): rotor thrusts (N) -> U = (U_T, U_φ, U_θ, U_ψ)."""
     return (
         t1 + t2 + t3 + t4,
@@ -44,8 +45,8 @@ def rotor_inputs(par, t1, t2, t3, t4):  # noqa: ANN001, ANN201 - compiled kernel
     )
 
 
-@njit
-def allocate(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def allocate(par, ut, uphi, utheta, upsi):  # noqa: ANN001, ANN201 - kernel
     """(rotor thrusts within limits, U actually produced, saturated?); see :meth:`Mixer.allocate`."""
     thrusts = rotor_thrusts(par, ut, uphi, utheta, upsi)
     lo, hi = par[T_MIN], par[T_MAX]

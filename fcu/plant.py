@@ -13,9 +13,10 @@ step (zero-order hold), as are the disturbances d_p (m/s², world) and d_Θ (rad
 The ground is the plane z = 0: the vehicle never goes below it and does not bounce; while its
 thrust cannot lift it, it rests there level (on its legs) with zero velocity, and ``landed`` is true.
 
-The state is one float array (slots below) and the constants another; the compiled
-:func:`plant_step` advances either model (the flight core's step kernel calls it), and the classes
-read the slots out as attributes (``x``, ``vz``, ``qw``, ``roll``, ...).
+The state is one float array (slots below) and the constants another; :func:`plant_step`
+advances either model on them, and the classes read the slots out as attributes (``x``, ``vz``,
+``qw``, ``roll``, ...).  The functions marked ``register_jitable`` are plain Python; numba compiles
+them into the flight core's step kernel (:mod:`fcu.flight_core`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu import frames
 from fcu.config import VehicleConfig
@@ -45,11 +46,11 @@ GRAVITY, MODEL = 13, 14
 N_CONSTANTS = 15
 RIGID_BODY, EULER = 0.0, 1.0  # values of constants[MODEL]
 
-_quaternion_to_euler = njit(frames.quaternion_to_euler)
-_body_rates_to_euler_rates = njit(frames.body_rates_to_euler_rates)
+_quaternion_to_euler = register_jitable(frames.quaternion_to_euler)
+_body_rates_to_euler_rates = register_jitable(frames.body_rates_to_euler_rates)
 
 
-@njit
+@register_jitable
 def _ground(s, vertical_accel):  # noqa: ANN001, ANN202
     """Clamp to z >= 0 without bounce; True when the vehicle rests on the ground."""
     if s[Z] > 0.0:
@@ -63,14 +64,14 @@ def _ground(s, vertical_accel):  # noqa: ANN001, ANN202
     return True
 
 
-@njit
+@register_jitable
 def _forcing(s, c, thrust, tx, ty, tz):  # noqa: ANN001, ANN202
     """What is constant over a step: (U_T/m, d_p − g ẑ, J⁻¹U_Θ + d_Θ) as a 7-tuple."""
     return (thrust * c[INV_M], s[DPX], s[DPY], s[DPZ] - c[GRAVITY],
             tx * c[IX] + s[DTX], ty * c[IY] + s[DTY], tz * c[IZ] + s[DTZ])
 
 
-@njit
+@register_jitable
 def _rigid_body_slopes(c, f, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz):  # noqa: ANN001, ANN202
     """(v̇, q̇, ω̇) of the rigid body for the step's forcing ``f`` (see :func:`_forcing`)."""
     a, dpx, dpy, dpz, ax0, ay0, az0 = f
@@ -89,7 +90,7 @@ def _rigid_body_slopes(c, f, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz):  # noqa: A
     )
 
 
-@njit
+@register_jitable
 def _euler_slopes(c, f, vx, vy, vz, ph, th, ps, dph, dth, dps):  # noqa: ANN001, ANN202
     """(v̇, Θ̇, Θ̈) of the paper's eq. (4) for the step's forcing ``f``."""
     a, dpx, dpy, dpz, ax0, ay0, az0 = f
@@ -105,8 +106,8 @@ def _euler_slopes(c, f, vx, vy, vz, ph, th, ps, dph, dth, dps):  # noqa: ANN001,
     )
 
 
-@njit
-def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
     """Advance the rigid body by h seconds with U = (thrust, tx, ty, tz) held constant (classical RK4)."""
     f = _forcing(s, c, thrust, tx, ty, tz)
     vx, vy, vz = s[VX], s[VY], s[VZ]
@@ -147,8 +148,8 @@ def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - comp
     s[LANDED] = 1.0 if landed else 0.0
 
 
-@njit
-def euler_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def euler_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
     """Advance the paper's Euler-angle model by h seconds with U held constant (classical RK4)."""
     f = _forcing(s, c, thrust, tx, ty, tz)
     vx, vy, vz = s[VX], s[VY], s[VZ]
@@ -175,8 +176,8 @@ def euler_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled 
     s[LANDED] = 1.0 if landed else 0.0
 
 
-@njit
-def plant_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def plant_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
     """Advance the model that ``c[MODEL]`` names by h seconds with U held constant."""
     if c[MODEL] == RIGID_BODY:
         rigid_body_step(s, c, h, thrust, tx, ty, tz)
@@ -184,8 +185,8 @@ def plant_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - compiled 
         euler_step(s, c, h, thrust, tx, ty, tz)
 
 
-@njit
-def euler_and_rates(s, c):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def euler_and_rates(s, c):  # noqa: ANN001, ANN201 - kernel
     """(φ, θ, ψ, φ̇, θ̇, ψ̇): the attitude the paper's controller feeds back."""
     if c[MODEL] == EULER:
         return s[ROLL], s[PITCH], s[YAW], s[DROLL], s[DPITCH], s[DYAW]
@@ -194,16 +195,16 @@ def euler_and_rates(s, c):  # noqa: ANN001, ANN201 - compiled kernel
     return roll, pitch, yaw, droll, dpitch, dyaw
 
 
-@njit
-def body_rates(s, c):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def body_rates(s, c):  # noqa: ANN001, ANN201 - kernel
     """ω (rigid body, FLU) or Θ̇ (the Euler model's own reading, EQUATIONS A6), rad/s."""
     if c[MODEL] == EULER:
         return s[DROLL], s[DPITCH], s[DYAW]
     return s[WX], s[WY], s[WZ]
 
 
-@njit
-def is_finite(s):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def is_finite(s):  # noqa: ANN001, ANN201 - kernel
     """Position, velocity and attitude all finite (both models use the slots up to WZ/DYAW)."""
     total = 0.0
     for i in range(X, WZ + 1):

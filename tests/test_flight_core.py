@@ -3,8 +3,9 @@
 import json
 from pathlib import Path
 
+from fcu import flight_core
 from fcu.config import load_config
-from fcu.flight_core import FlightCore, _kernel_sources, core_step
+from fcu.flight_core import FlightCore, _kernel_sources, interpreted_core_step
 from fcu.reference import Reference
 
 PAPER = load_config("configs/paper.yaml")
@@ -35,6 +36,21 @@ def test_telemetry_reads_are_plain_python_values():
 
 def test_the_kernel_cache_key_covers_every_module_it_calls():
     # numba's cache checks only flight_core.py; the kernel's key hashes these too
-    files = {Path(f).name for f in _kernel_sources(getattr(core_step, "py_func", core_step))}
+    files = {Path(f).name for f in _kernel_sources(interpreted_core_step)}
     assert {"flight_core.py", "plant.py", "frames.py", "mixer.py", "delay.py", "cascade.py", "iftsmc.py",
             "smc.py", "sliding.py", "command_filter.py", "extraction.py", "attitude_model.py"} <= files
+
+
+def test_the_interpreted_kernel_flies_like_the_compiled_one(monkeypatch):
+    # what FlightCore.step runs while the compiled kernel is not ready yet (compile_kernel(wait=False))
+    ref = Reference(0.4, -0.3, 2.2, 0.1, 0.0, -0.1, 0.0, 0.2, 0.0, yaw=2.9)
+    a = FlightCore(PAPER, position=(0.0, 0.0, 2.0), airborne=True)
+    b = FlightCore(PAPER, position=(0.0, 0.0, 2.0), airborne=True)
+    for _ in range(300):
+        a.step(ref)
+    monkeypatch.setattr(flight_core, "_kernel", interpreted_core_step)
+    for _ in range(300):
+        b.step(ref)
+    assert b.plant.state.tolist() == a.plant.state.tolist()
+    assert b.cascade.registers.tolist() == a.cascade.registers.tolist()
+    assert b.outputs.tolist() == a.outputs.tolist()

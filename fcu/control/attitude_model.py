@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu.config import VehicleConfig
 
 
-@njit
-def drift(gyro, friction, droll, dpitch, dyaw):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def drift(gyro, friction, droll, dpitch, dyaw):  # noqa: ANN001, ANN201 - kernel
     """f(Θ̇) in rad/s² for Euler rates (φ̇, θ̇, ψ̇) in rad/s; ``gyro`` = ((J_y−J_z)/J_x, (J_z−J_x)/J_y,
     (J_x−J_y)/J_z), ``friction`` = (K_φ/J_x, K_θ/J_y, K_ψ/J_z)."""
     return (

@@ -10,8 +10,8 @@ the last update is an attribute, for telemetry (PX4's pure control libraries are
 * ``attitude_ref`` (raw Θ_ref of eq. 13) and ``command_filter`` (Θ_c = ``y``, Θ̇_c, Θ̈_c);
 * ``thrust``, ``guard_activations``, ``tilt_limited_steps``.
 
-The state lives in two arrays that the compiled :func:`cascade_update` works on (the flight core's
-step kernel calls it): ``registers`` (rows below; the laws and the command filter own views of
+The state lives in two arrays that :func:`cascade_update` works on (numba compiles it into the
+flight core's step kernel): ``registers`` (rows below; the laws and the command filter own views of
 their rows) and ``params`` (slots below; the laws own views of their gains).
 """
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu.config import Config
 from fcu.control.attitude_model import AttitudeModel, drift
@@ -53,14 +53,14 @@ N_PARAMS = FILTER_COEFFICIENTS + N_COEFFICIENTS
 IFTSMC, SMC = 0.0, 1.0  # values of params[LAW_KIND]
 
 
-@njit
+@register_jitable
 def _law_update(kind, reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN202
     if kind == IFTSMC:
         return iftsmc_update(reg, gains, dt, e, e_dot, cancel, ref_acc)
     return smc_update(reg, gains, dt, e, e_dot, cancel, ref_acc)
 
 
-@njit
+@register_jitable
 def cascade_update(reg, par, pos, vel, euler, euler_rates, ref_pos, ref_vel, ref_acc, yaw_ref):  # noqa: ANN001, ANN201
     """One control step on the arrays of a :class:`Cascade`; returns U = (U_T, U_φ, U_θ, U_ψ)."""
     kind, dt = par[LAW_KIND], par[DT]

@@ -6,7 +6,7 @@ discretised exactly for a zero-order-held r (matrix exponential, computed once p
 is stable and exact at any ω_n·dt.  Yaw is filtered unwrapped: its input is moved to within π of the
 filter state, so the filter turns the short way round.
 
-:func:`command_filter_update` is the compiled step on a (3, 3) register array (rows ``Y``, ``YD``,
+:func:`command_filter_update` is the step on a (3, 3) register array (rows ``Y``, ``YD``,
 ``YDD``; columns roll, pitch, yaw) and the coefficient vector of :class:`CommandFilter`.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 from scipy.linalg import expm
 
 from fcu.config import CommandFilterConfig
@@ -27,8 +27,8 @@ A11, A12, B1, A21, A22, B2, WN2, TWO_ZETA_WN = range(8)
 N_COEFFICIENTS = 8
 
 
-@njit
-def command_filter_update(reg, coef, roll_ref, pitch_ref, yaw_ref):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def command_filter_update(reg, coef, roll_ref, pitch_ref, yaw_ref):  # noqa: ANN001, ANN201 - kernel
     """Advance the three filters one step with input Θ_ref held over the step."""
     y_yaw = reg[Y, 2]
     r = (roll_ref, pitch_ref, y_yaw + (yaw_ref - y_yaw + math.pi) % (2.0 * math.pi) - math.pi)

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba.extending import register_jitable
 
 NO_TILT_LIMIT = math.inf  # tan of the tilt limit when there is none
 
 
-@njit
+@register_jitable
 def extract(ux, uy, uz, yaw_ref, mass, gravity, min_vertical_accel, tan_tilt_limit):  # noqa: ANN001, ANN201
-    """Eq. (13), compiled: (U_T in N, φ_ref, θ_ref in rad, guard acted?, tilt limited?).
+    """Eq. (13) as the flight core's kernel calls it: (U_T in N, φ_ref, θ_ref in rad, guard acted?, tilt limited?).
 
     ``tan_tilt_limit`` is :data:`NO_TILT_LIMIT` (inf) when there is no tilt limit.
     """

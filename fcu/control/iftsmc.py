@@ -12,7 +12,7 @@ the reference acceleration.  u is an acceleration (m/s² or rad/s²); the attitu
 by J.  The closed loop is ṡ = −k3 s − k4 tanh(s) + d.  The integral is the rectangle rule on the
 current error, so s uses the error of this very step.
 
-:func:`iftsmc_update` is the compiled law on a (7, 3) register array (rows of
+:func:`iftsmc_update` is the law on a (7, 3) register array (rows of
 :mod:`fcu.control.sliding`); :class:`IftsmcLaw` owns the registers and reads them out.
 """
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu.config import IftsmcLoopGains
 from fcu.control.sliding import E, E_DOT, INTEGRAL, S, U, U_EQ, U_SW, LawTerms, sig, vec3
@@ -30,8 +30,8 @@ from fcu.control.sliding import E, E_DOT, INTEGRAL, S, U, U_EQ, U_SW, LawTerms, 
 ALPHA, K1, K2, K3, K4 = range(5)
 
 
-@njit
-def iftsmc_update(reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def iftsmc_update(reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN201 - kernel
     """One update of eqs. (9)–(11) on every axis; writes the terms into ``reg``, returns u (3-tuple)."""
     alpha, k1, k2, k3, k4 = gains[ALPHA], gains[K1], gains[K2], gains[K3], gains[K4]
     for i in range(3):

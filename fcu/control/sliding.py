@@ -1,12 +1,13 @@
 """Scalar pieces shared by the sliding-mode laws, and the register layout of a law's terms.
 
-These are compiled (numba ``njit``): the flight core's step kernel calls them.
+The functions marked ``register_jitable`` are plain Python; numba compiles them into the flight
+core's step kernel (:mod:`fcu.flight_core`), as it does every such function of the control laws.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu import frames
 
@@ -15,7 +16,7 @@ E, E_DOT, S, INTEGRAL, U_EQ, U_SW, U = range(7)
 LAW_ROWS = 7
 
 
-@njit
+@register_jitable
 def sig(x: float, alpha: float) -> float:
     """sig^α(x) = |x|^α sign(x)."""
     if x > 0.0:
@@ -25,17 +26,17 @@ def sig(x: float, alpha: float) -> float:
     return 0.0
 
 
-@njit
+@register_jitable
 def sign(x: float) -> float:
     return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
 
 
-# [−π, π): yaw errors go the short way round (the very function of fcu.frames, compiled)
-wrap_pi = njit(frames.wrap_pi)
+# [−π, π): yaw errors go the short way round (the very function of fcu.frames, made compilable)
+wrap_pi = register_jitable(frames.wrap_pi)
 
 
 def vec3(v) -> tuple[float, float, float]:  # noqa: ANN001 - any 3-sequence
-    """A 3-tuple of floats, the one argument type the compiled laws are specialised for."""
+    """A 3-tuple of floats (the laws' Python entry points accept any 3-sequence of numbers)."""
     return float(v[0]), float(v[1]), float(v[2])
 
 

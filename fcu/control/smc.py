@@ -11,7 +11,7 @@ integral action, so a biased disturbance leaves a steady error of d / (c1 c2).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba.extending import register_jitable
 
 from fcu.config import SmcLoopGains
 from fcu.control.sliding import E, E_DOT, S, U, U_EQ, U_SW, LawTerms, sign, vec3
@@ -20,8 +20,8 @@ from fcu.control.sliding import E, E_DOT, S, U, U_EQ, U_SW, LawTerms, sign, vec3
 C1, C2, C3 = range(3)
 
 
-@njit
-def smc_update(reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN201 - compiled kernel
+@register_jitable
+def smc_update(reg, gains, dt, e, e_dot, cancel, ref_acc):  # noqa: ANN001, ANN201 - kernel
     """One update of eq. (17) on every axis; writes the terms into ``reg``, returns u (3-tuple)."""
     c1, c2, c3 = gains[C1], gains[C2], gains[C3]
     for i in range(3):
