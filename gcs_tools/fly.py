@@ -19,7 +19,6 @@ import itertools
 import logging
 import math
 import os
-import statistics
 import sys
 import time
 from collections import deque
@@ -64,9 +63,11 @@ class SimClock:
 
     The speed factor is fitted over the last ``window_s`` of wall time.  Arrival latency only ever
     delays a stamp, so the least-delayed of the last ``anchors`` stamps (the largest
-    sim - speed·wall) anchors the clock; that removes most of the receive jitter.  Stamps are taken
-    when the FCU sends, so the estimate trails the FCU by the downlink delay; the setpoint lead
-    makes up for it.  Pure: times are passed in.
+    sim - speed·wall) anchors the clock; that removes most of the receive jitter.  The estimate runs
+    at most about two stamp intervals past the newest stamp: when stamps stop or slow down, the FCU
+    has most likely stalled (an overloaded machine), and running ahead would send it the future.  Stamps are
+    taken when the FCU sends, so the estimate trails the FCU by the downlink delay; the setpoint
+    lead makes up for it.  Pure: times are passed in.
     """
 
     def __init__(self, window_s: float = 4.0, anchors: int = 50) -> None:
@@ -86,11 +87,16 @@ class SimClock:
             self.speed = (sim_s - sim0) / (wall_s - wall0)
 
     def now(self, wall_s: float) -> float:
-        if not self._samples:
+        samples = self._samples
+        if not samples:
             return 0.0
         speed = self.speed
-        recent = itertools.islice(reversed(self._samples), self._anchors)
-        return speed * wall_s + max(sim - speed * wall for sim, wall in recent)
+        sim_last, wall_last = samples[-1]
+        interval = (wall_last - samples[0][1]) / (len(samples) - 1) if len(samples) > 1 else 0.05
+        recent = itertools.islice(reversed(samples), self._anchors)
+        anchored = speed * wall_s + max(sim - speed * wall for sim, wall in recent)
+        ahead_s = min(wall_s - wall_last + interval, 2.0 * interval + 0.005)
+        return min(anchored, sim_last + speed * ahead_s)
 
 
 class CsvTrajectory:
@@ -228,8 +234,9 @@ class Session:
         msg_id = getattr(self.m, f"MAVLINK_MSG_ID_{message}")
         self.command(f"{message} at {rate_hz:g} Hz", "MAV_CMD_SET_MESSAGE_INTERVAL", msg_id, 1e6 / rate_hz)
 
-    def measure_round_trip(self, probes: int = 5) -> float | None:
-        """Median TIMESYNC round trip in simulated s (wall round trip x speed factor); None if unanswered."""
+    def measure_round_trip(self, probes: int = 10) -> float | None:
+        """Link round trip in simulated s: the shortest of ``probes`` TIMESYNC exchanges (scheduling
+        only ever adds to one) times the speed factor; None if the FCU answers none."""
         rtts = []
         for _ in range(probes):
             ts1 = time.monotonic_ns()
@@ -241,7 +248,7 @@ class Session:
             if self._timesync[ts1] is not None:
                 rtts.append(self._timesync[ts1])
         self._timesync.clear()
-        return statistics.median(rtts) * self.clock.speed if rtts else None
+        return min(rtts) * self.clock.speed if rtts else None
 
     def _fcu_said(self) -> str:
         return f"; FCU: {self.statustext!r}" if self.statustext else ""

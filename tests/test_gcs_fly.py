@@ -288,3 +288,13 @@ def test_refused_offboard_names_the_step_and_the_result_then_lands(fcu_daemon, t
     import json
 
     assert json.loads((out / "flight.json").read_text())["result"].startswith("error: OFFBOARD rejected")
+
+
+def test_sim_clock_does_not_run_ahead_of_a_stalled_fcu():
+    clock = SimClock()
+    for i in range(400):  # stamps every 10 ms of wall time at a speed factor of 2
+        clock.observe(0.02 * i, 50.0 + 0.01 * i)
+    last_sim, last_wall = 0.02 * 399, 50.0 + 0.01 * 399
+    assert clock.now(last_wall + 0.01) == pytest.approx(last_sim + 0.02)
+    # The FCU goes silent for 200 ms: the estimate stops ~2 stamp intervals past the newest stamp.
+    assert clock.now(last_wall + 0.2) == pytest.approx(last_sim + 2 * (2 * 0.01 + 0.005))
