@@ -298,3 +298,22 @@ def test_sim_clock_does_not_run_ahead_of_a_stalled_fcu():
     assert clock.now(last_wall + 0.01) == pytest.approx(last_sim + 0.02)
     # The FCU goes silent for 200 ms: the estimate stops ~2 stamp intervals past the newest stamp.
     assert clock.now(last_wall + 0.2) == pytest.approx(last_sim + 2 * (2 * 0.01 + 0.005))
+
+
+def test_demo_flies_over_the_wire_and_offline_side_by_side(tmp_path):
+    import json
+
+    from fcu.figures import FIGURE_NAMES
+
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, "-m", "gcs_tools", "demo", "--out", str(out), "--duration", "8",
+                           "--speed-factor", "4"], capture_output=True, text=True, timeout=150, cwd=tmp_path,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stdout + proc.stderr + (out / "fcu.log").read_text()[-3000:]
+    table = proc.stdout[proc.stdout.index("over MAVLink    "):]
+    assert "position RMSE after 5 s" in table and "time into the 0.05 m tube" in table
+    for folder in (out / "flight", out / "sim"):
+        assert all((folder / name).stat().st_size > 10_000 for name in FIGURE_NAMES)
+        assert json.loads((folder / "metrics.json").read_text())["position_rmse_after_5s_m"] < 0.03
+    wire = json.loads((out / "flight" / "metrics.json").read_text())
+    assert wire["inputs_source"].startswith("zenoh"), "the demo records the zenoh plane: the controller's own U"
