@@ -317,3 +317,30 @@ def test_demo_flies_over_the_wire_and_offline_side_by_side(tmp_path):
         assert json.loads((folder / "metrics.json").read_text())["position_rmse_after_5s_m"] < 0.03
     wire = json.loads((out / "flight" / "metrics.json").read_text())
     assert wire["inputs_source"].startswith("zenoh"), "the demo records the zenoh plane: the controller's own U"
+
+
+def test_ctrl_c_in_flight_lands_before_exiting(fcu_daemon, tmp_path):
+    import signal
+
+    fcu, port = _daemon_for_gcs(fcu_daemon, "--config", str(REPO / "configs" / "paper.yaml"), "--speed-factor", "4")
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs_tools", "fly", "--connect", f"udpin:127.0.0.1:{port}", "--out", str(out)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # a shell's background job ignores it
+    )
+    try:
+        first = proc.stdout.readline()  # the first progress line: the trajectory is being flown
+        assert first.startswith("trajectory"), first + proc.stderr.read()
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout + stderr + fcu.diagnose()
+    assert "interrupted, landing" in stderr and "landed and disarmed" in stderr
+    assert "Traceback" not in stderr
+    msgs = _tlog_messages(out / "flight.tlog")
+    last_hb = [m for m in msgs if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1][-1]
+    assert not last_hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    assert not (out / "metrics.json").exists(), "no figures or metrics of an interrupted flight"
