@@ -1,0 +1,307 @@
+"""What the zenoh plane costs ``fcu run``: loop period jitter and CPU per simulated second, three ways (issue 4).
+
+    .venv/bin/python bench/bench_zenoh.py [--warm-up S] [--duration S] [--speed-factor F]
+
+1. zenoh off (``--no-zenoh``);
+2. zenoh on at the default rates (100 Hz control and state, 10 Hz timing and link), with a subscriber to ``fcu/**``;
+3. every periodic key at 1 kHz (the control rate), with a subscriber to ``fcu/**``.
+
+Each run starts the daemon on free ports, both MAVLink links streaming at their default rates to sockets
+this script drains, arms it and takes off (NAV_TAKEOFF, then hold), so the controller and every stream
+work while it is measured.  The subscriber is a zenoh peer in this process (multicast off) connected to
+the daemon's listen endpoint; it counts samples and the sequence numbers missing.
+
+The measured window runs from the daemon's first status line (``--status-interval 5``) after the warm-up
+to the first one ``--duration`` later.
+* jitter p50 / p99: from the closing status line: the lateness of each step start behind its schedule over
+  the daemon's last 20 000 steps (at 1x and the default 20 s duration, exactly the window);
+* overruns: steps late by more than a period, the difference between the two status lines;
+* step: the daemon's mean processing time per step (wall, since start), from the same line;
+* CPU per simulated second: utime + stime of the daemon process (every thread, zenoh's included) from
+  /proc/<pid>/stat over the window, divided by the simulated time elapsed (ATTITUDE ``time_boot_ms``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import select
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+from pymavlink.dialects.v20 import common as mavlink2
+
+REPO = Path(__file__).resolve().parents[1]
+CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+STATUS_RE = re.compile(r"t ([\d.]+) s \| (\S+) (armed|disarmed) .*jitter p50 ([\d.]+) p99 ([\d.]+) ms "
+                       r"overruns (\d+) cpu ([\d.]+) us/step")
+SEQ_RE = re.compile(rb'"seq":(\d+)')
+ATTITUDE_ID = mavlink2.MAVLINK_MSG_ID_ATTITUDE
+PERIODIC_KEYS = ("state", "setpoint", "control/position", "control/attitude", "actuators", "timing", "link")
+STATUS_INTERVAL_S = 5.0
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (all threads), from /proc/<pid>/stat (fields 14, 15 after the name)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) * CLOCK_TICK_S
+
+
+def attitude_time_s(datagram: bytes) -> float | None:
+    """time_boot_ms of a MAVLink 2 ATTITUDE datagram in seconds, read from the frame (cheaper than pymavlink)."""
+    if len(datagram) < 14 or datagram[0] != 0xFD:
+        return None
+    if datagram[7] | datagram[8] << 8 | datagram[9] << 16 != ATTITUDE_ID:
+        return None
+    return struct.unpack_from("<I", datagram, 10)[0] * 1e-3
+
+
+@dataclass
+class Status:
+    sim_t: float
+    mode: str
+    armed: bool
+    p50_ms: float
+    p99_ms: float
+    overruns: int
+    step_us: float
+
+
+class Subscriber:
+    """A zenoh peer subscribed to ``fcu/**``: samples and missing sequence numbers per key.  The callback
+    only counts (zenoh callbacks must not block)."""
+
+    def __init__(self, endpoint: str) -> None:
+        conf = zenoh.Config()
+        conf.insert_json5("mode", json.dumps("peer"))
+        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        conf.insert_json5("listen/endpoints", "[]")
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        self.session = zenoh.open(conf)
+        self._lock = threading.Lock()
+        self.samples: dict[str, int] = {}
+        self.missing: dict[str, int] = {}
+        self._last_seq: dict[str, int] = {}
+        self._sub = self.session.declare_subscriber("fcu/**", self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        match = SEQ_RE.search(sample.payload.to_bytes(), 0, 64)
+        with self._lock:
+            self.samples[key] = self.samples.get(key, 0) + 1
+            if match:
+                seq = int(match.group(1))
+                last = self._last_seq.get(key)
+                if last is not None and seq > last + 1:
+                    self.missing[key] = self.missing.get(key, 0) + seq - last - 1
+                self._last_seq[key] = seq
+
+    def totals(self) -> tuple[int, int]:
+        with self._lock:
+            return sum(self.samples.values()), sum(self.missing.values())
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        self.session.close()
+
+
+@dataclass
+class Result:
+    name: str
+    status: Status
+    overruns: int
+    cpu_per_sim_s: float
+    sim_per_wall: float
+    samples_per_s: float | None = None
+    missing: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+class DaemonRun:
+    """One ``fcu run`` at ``speed_factor`` with both links aimed at sockets drained here."""
+
+    def __init__(self, name: str, speed_factor: float, log_dir: Path, *, zenoh_on: bool,
+                 rates_hz: dict[str, float] | None) -> None:
+        self.name = name
+        self.sinks = []
+        for _ in range(2):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            s.setblocking(False)
+            self.sinks.append(s)
+        self.api_local = free_port(socket.SOCK_DGRAM)
+        self.endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+        slug = re.sub(r"\W+", "-", name).strip("-")
+        args = [sys.executable, "-m", "fcu", "run", "--speed-factor", str(speed_factor),
+                "--status-interval", str(STATUS_INTERVAL_S),
+                "--gcs-udp", f"127.0.0.1:{self.sinks[0].getsockname()[1]}",
+                "--api-udp", f"127.0.0.1:{self.sinks[1].getsockname()[1]}",
+                "--gcs-local-port", str(free_port(socket.SOCK_DGRAM)), "--api-local-port", str(self.api_local)]
+        if not zenoh_on:
+            args.append("--no-zenoh")
+        else:
+            args += ["--zenoh-listen", self.endpoint]
+        if rates_hz:
+            config = log_dir / f"{slug}.yaml"
+            config.write_text(json.dumps({"zenoh": {"rates_hz": rates_hz}}))  # JSON is YAML
+            args += ["--config", str(config)]
+        self.stderr_path = log_dir / f"{slug}.stderr"
+        with open(self.stderr_path, "wb") as err:
+            self.proc = subprocess.Popen(args, cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                         stderr=err)
+        self.sim_t = -1.0
+        self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+
+    def drain(self, duration: float) -> None:
+        """Read everything the daemon sends for ``duration`` wall seconds, tracking simulated time."""
+        until = time.monotonic() + duration
+        while (left := until - time.monotonic()) > 0:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"{self.name}: fcu run exited with {self.proc.returncode}:\n{self.stderr_tail()}")
+            ready, _, _ = select.select(self.sinks, [], [], min(left, 0.05))
+            for s in ready:
+                while True:
+                    try:
+                        data = s.recv(2048)
+                    except BlockingIOError:
+                        break
+                    t = attitude_time_s(data)
+                    if t is not None and t > self.sim_t:
+                        self.sim_t = t
+
+    def take_off(self, timeout: float = 15.0) -> None:
+        until = time.monotonic() + timeout
+        while self.sim_t < 0:
+            if time.monotonic() > until:
+                raise RuntimeError(f"{self.name}: no telemetry within {timeout} s:\n{self.stderr_tail()}")
+            self.drain(0.1)
+        nan = float("nan")
+        for command, params in ((mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
+                                (mavlink2.MAV_CMD_NAV_TAKEOFF, (nan,) * 7)):
+            frame = self.mav.command_long_encode(1, 1, command, 0, *params).pack(self.mav)
+            self.sinks[1].sendto(frame, ("127.0.0.1", self.api_local))
+            self.drain(0.2)
+
+    def statuses(self) -> list[Status]:
+        text = self.stderr_path.read_text(errors="replace")
+        return [Status(float(t), mode, armed == "armed", float(p50), float(p99), int(overruns), float(step))
+                for t, mode, armed, p50, p99, overruns, step in STATUS_RE.findall(text)]
+
+    def wait_status(self, after_sim_t: float, timeout: float) -> Status:
+        """The first status line printed at simulated time >= ``after_sim_t``."""
+        until = time.monotonic() + timeout
+        while True:
+            found = [s for s in self.statuses() if s.sim_t >= after_sim_t]
+            if found:
+                return found[0]
+            if time.monotonic() > until:
+                raise RuntimeError(f"{self.name}: no status line after t = {after_sim_t:.1f} s:\n{self.stderr_tail()}")
+            self.drain(0.1)
+
+    def stderr_tail(self, lines: int = 10) -> str:
+        return "\n".join(self.stderr_path.read_text(errors="replace").splitlines()[-lines:])
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        for s in self.sinks:
+            s.close()
+        return self.proc.returncode
+
+
+def measure(name: str, *, zenoh_on: bool, subscribe: bool, rates_hz: dict[str, float] | None, warm_up: float,
+            duration: float, speed_factor: float, log_dir: Path) -> Result:
+    """One run; the window runs from the first status line after the warm-up to the first one ``duration``
+    later, so the overrun count and the jitter percentiles belong to it."""
+    run = DaemonRun(name, speed_factor, log_dir, zenoh_on=zenoh_on, rates_hz=rates_hz)
+    sub = None
+    timeout = STATUS_INTERVAL_S + 5.0
+    try:
+        run.take_off()
+        if subscribe:
+            sub = Subscriber(run.endpoint)
+        start = run.wait_status(warm_up * speed_factor, warm_up + timeout)
+        wall_a, sim_a, cpu_a = time.monotonic(), run.sim_t, cpu_seconds(run.proc.pid)
+        got_a = sub.totals() if sub else (0, 0)
+        end = run.wait_status(start.sim_t + duration * speed_factor, duration + timeout)
+        wall_b, sim_b, cpu_b = time.monotonic(), run.sim_t, cpu_seconds(run.proc.pid)
+        got_b = sub.totals() if sub else (0, 0)
+    finally:
+        if sub is not None:
+            sub.close()
+        run.stop()
+    sim = sim_b - sim_a
+    if sim <= 0:
+        raise RuntimeError(f"{name}: simulated time did not advance")
+    result = Result(name, end, end.overruns - start.overruns, (cpu_b - cpu_a) / sim, sim / (wall_b - wall_a))
+    if sub is not None:
+        result.samples_per_s = (got_b[0] - got_a[0]) / sim
+        result.missing = got_b[1] - got_a[1]
+    if not end.armed or end.mode not in ("HOLD", "TAKEOFF"):
+        result.notes.append(f"not flying at the end: {end.mode} {'armed' if end.armed else 'disarmed'}")
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--warm-up", type=float, default=5.0, help="wall seconds before measuring (default 5)")
+    p.add_argument("--duration", type=float, default=20.0, help="wall seconds measured per run (default 20)")
+    p.add_argument("--speed-factor", type=float, default=1.0, help="fcu run's speed factor (default 1)")
+    args = p.parse_args(argv)
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_zenoh_"))
+    load_before = os.getloadavg()[0]
+    all_1khz = dict.fromkeys(PERIODIC_KEYS, 1000.0)
+    runs = [("zenoh off", False, False, None),
+            ("default rates, subscriber fcu/**", True, True, None),
+            ("every key at 1 kHz, subscriber fcu/**", True, True, all_1khz)]
+    results = [measure(name, zenoh_on=on, subscribe=sub, rates_hz=rates, warm_up=args.warm_up,
+                       duration=args.duration, speed_factor=args.speed_factor, log_dir=log_dir)
+               for name, on, sub, rates in runs]
+
+    print(f"fcu run + zenoh plane: {args.speed_factor:g}x, flying (takeoff, hold), both MAVLink links streaming; "
+          f"{args.duration:g} s measured after {args.warm_up:g} s; {os.cpu_count()} cores, load average "
+          f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after (other processes skew jitter); logs in {log_dir}")
+    header = ("configuration", "jitter p50", "jitter p99", "overruns", "step", "CPU / sim s", "sim/wall",
+              "zenoh rx / sim s", "seq lost")
+    rows = [header]
+    for r in results:
+        rows.append((r.name, f"{r.status.p50_ms:.3f} ms", f"{r.status.p99_ms:.3f} ms", str(r.overruns),
+                     f"{r.status.step_us:.1f} us", f"{r.cpu_per_sim_s * 1e3:.0f} ms ({r.cpu_per_sim_s * 100:.1f} %)",
+                     f"{r.sim_per_wall:.3f}",
+                     "-" if r.samples_per_s is None else f"{r.samples_per_s:.0f}",
+                     "-" if r.missing is None else str(r.missing)))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    for row in rows:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
+    for r in results:
+        for note in r.notes:
+            print(f"note: {r.name}: {note}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
