@@ -153,7 +153,7 @@ class Session:
         self.target: tuple[int, int] | None = None
         self.heartbeat: Any = None
         self.position: Any = None
-        self.statustext = ""
+        self.statustexts: deque[str] = deque(maxlen=16)  # what the FCU said during the current step
         self.stream: Callable[[], tuple[Setpoint, int]] | None = None
         self._stream_period_s = 0.02
         self._next_stream_s = 0.0
@@ -174,7 +174,9 @@ class Session:
         return -self.position.z if self.position is not None else 0.0
 
     def set_phase(self, name: str) -> None:
+        """Start a step of the flight: it labels the recording and scopes what the FCU said."""
         self.recorder.phase = name
+        self.statustexts.clear()
 
     def start_stream(self, make_setpoint: Callable[[], tuple[Setpoint, int]], rate_hz: float) -> None:
         self.stream, self._stream_period_s, self._next_stream_s = make_setpoint, 1.0 / rate_hz, 0.0
@@ -201,7 +203,7 @@ class Session:
         end = time.monotonic() + timeout_s
         while not (self.position is not None and self.heartbeat is not None and condition()):
             if time.monotonic() > end:
-                raise FlightError(f"{step}: not done within {timeout_s:g} s (mode {self.mode}{self._fcu_said()})")
+                raise FlightError(f"{step}: not done within {timeout_s:g} s (mode {self.mode}{self.fcu_said()})")
             self.pump(0.05)
 
     def command(self, step: str, name: str, *params: float) -> None:
@@ -220,8 +222,9 @@ class Session:
                 if result == self.m.MAV_RESULT_IN_PROGRESS:
                     end = time.monotonic() + 1.0
                 elif result is not None:
-                    label = self.m.enums["MAV_RESULT"][result].name.removeprefix("MAV_RESULT_") if result in self.m.enums["MAV_RESULT"] else str(result)
-                    raise FlightError(f"{step} rejected: {label}{self._fcu_said()}")
+                    names = self.m.enums["MAV_RESULT"]
+                    label = names[result].name.removeprefix("MAV_RESULT_") if result in names else str(result)
+                    raise FlightError(f"{step} rejected: {label}{self.fcu_said()}")
         raise FlightError(f"{step}: no COMMAND_ACK to {name} after 3 tries")
 
     def set_mode(self, name: str) -> None:
@@ -250,8 +253,10 @@ class Session:
         self._timesync.clear()
         return min(rtts) * self.clock.speed if rtts else None
 
-    def _fcu_said(self) -> str:
-        return f"; FCU: {self.statustext!r}" if self.statustext else ""
+    def fcu_said(self) -> str:
+        """"; FCU: 'text'; 'text'" with the last three distinct STATUSTEXTs of this step, or ""."""
+        texts = list(dict.fromkeys(self.statustexts))[-3:]
+        return "; FCU: " + "; ".join(repr(t) for t in texts) if texts else ""
 
     def handle(self, msg: Any) -> None:
         """Take in one message from the link (only the FCU's own change the state)."""
@@ -274,7 +279,7 @@ class Session:
         elif kind == "COMMAND_ACK":
             self._acks[msg.command] = msg.result
         elif kind == "STATUSTEXT":
-            self.statustext = msg.text
+            self.statustexts.append(msg.text)
             log.info("FCU: %s", msg.text)
         elif kind == "TIMESYNC" and msg.tc1 != 0 and self._timesync.get(msg.ts1, 0.0) is None:
             self._timesync[msg.ts1] = (time.monotonic_ns() - msg.ts1) * 1e-9
@@ -482,7 +487,7 @@ class _Flight:
         while not done:
             s.pump(0.05)
             if s.mode != "OFFBOARD":
-                raise FlightError(f"trajectory: the FCU left OFFBOARD for {s.mode}{s._fcu_said()}")
+                raise FlightError(f"trajectory: the FCU left OFFBOARD for {s.mode}{s.fcu_said()}")
             self._progress(t0, duration)
         self._end_progress()
 
