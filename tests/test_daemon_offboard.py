@@ -1,0 +1,277 @@
+"""`fcu run` flown in OFFBOARD over loopback UDP with pymavlink: the gate, every setpoint kind with its
+signs checked in NED, the loss failsafe, the injected transport delay and the speed factor (issue 3)."""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable
+
+import pytest
+from conftest import (
+    PX4_MODES,
+    MavClient,
+    enter_offboard_hover,
+    is_armed,
+    mode_name,
+    setpoint,
+    wait_settled,
+)
+from pymavlink.dialects.v20 import common as mavlink2
+
+R = mavlink2
+HOVER = (0.0, 0.0, -2.0)  # NED: 2 m above home
+
+
+def test_offboard_gate_then_hover_at_2m(fcu_daemon):
+    fcu = fcu_daemon()
+    api = fcu.api
+    assert api.arm() == R.MAV_RESULT_ACCEPTED
+    assert api.set_mode("OFFBOARD") == R.MAV_RESULT_TEMPORARILY_REJECTED, "no setpoint yet"
+    assert api.statustexts, "a rejection is explained in a STATUSTEXT"
+    hb = api.heartbeat(timeout=2.0)
+    assert mode_name(hb) != "OFFBOARD"
+
+    api.stream(setpoint(position=HOVER, yaw=0.0))  # 20 Hz, wall clock
+    api.wait_sim(0.2, timeout=2.0)
+    assert api.set_mode("OFFBOARD") == R.MAV_RESULT_ACCEPTED
+    hb = api.heartbeat(timeout=2.0)
+    assert hb.custom_mode == PX4_MODES["OFFBOARD"] and is_armed(hb), "the next heartbeat shows OFFBOARD"
+    api.wait_for("LOCAL_POSITION_NED", lambda m: m.z < -0.3, timeout=5.0, what="climbing (negative down)")
+    settled = wait_settled(api, HOVER, tolerance_m=0.1, timeout=15.0)
+    assert abs(settled.x) < 0.1 and abs(settled.y) < 0.1
+    api.wait_sim(1.0, timeout=5.0)
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert math.dist((p.x, p.y, p.z), HOVER) < 0.1, "and stays there"
+    target = api.wait_for("POSITION_TARGET_LOCAL_NED", timeout=2.0)
+    assert (target.x, target.y, target.z) == pytest.approx(HOVER, abs=1e-3), "the tracked setpoint is ours"
+    state = api.wait_for("EXTENDED_SYS_STATE", timeout=2.0)
+    assert state.landed_state == R.MAV_LANDED_STATE_IN_AIR
+
+
+# ------------------------------------------------------------------------- setpoint kinds, signs in NED
+
+
+def _position_after(api: MavClient, sim_s: float):
+    api.wait_sim(sim_s, timeout=10.0 + 2 * sim_s)
+    return api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+
+
+def _fly_position_only(api: MavClient) -> None:
+    target = (1.0, -1.0, -3.0)  # 1 m north, 1 m west, 1 m higher
+    api.stream(setpoint(position=target))
+    p = _position_after(api, 1.0)
+    assert p.x > 0.1 and p.y < -0.1 and p.z < -2.1, "moving north, west and up"
+    assert p.vx > 0 and p.vy < 0 and p.vz < 0
+    wait_settled(api, target, tolerance_m=0.1, timeout=15.0)
+
+
+def _fly_velocity_only(api: MavClient) -> None:
+    velocity = (0.5, -0.4, -0.3)  # north, west, up
+    api.stream(setpoint(velocity=velocity))
+    start = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    api.wait_sim(2.5, timeout=10.0)
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert (p.vx, p.vy, p.vz) == pytest.approx(velocity, abs=0.08), "the commanded velocity, NED"
+    assert p.x - start.x > 0.5 and p.y - start.y < -0.4 and p.z - start.z < -0.3
+    api.stream(setpoint(velocity=(0.0, 0.0, 0.0)))
+    api.wait_for("LOCAL_POSITION_NED", lambda m: math.hypot(m.vx, m.vy, m.vz) < 0.05, timeout=10.0,
+                 what="stopped by a zero velocity setpoint")
+
+
+def _fly_position_velocity_acceleration(api: MavClient) -> None:
+    """A horizontal circle (radius 1 m, 0.5 rad/s, counter-clockwise seen from above = north then west)
+    streamed with consistent position, velocity and acceleration: tracked closely, and passed unchanged."""
+    radius, omega = 1.0, 0.5
+    t0 = api.sim_t
+
+    def circle(sim_t: float) -> dict:
+        a = omega * max(0.0, sim_t - t0)
+        c, s = math.cos(a), math.sin(a)
+        # centre 1 m west of the hover point; starts at the hover point heading north
+        return setpoint(position=(radius * s, -radius * (1 - c), HOVER[2]),
+                        velocity=(radius * omega * c, -radius * omega * s, 0.0),
+                        acceleration=(-radius * omega**2 * s, -radius * omega**2 * c, 0.0))
+
+    api.stream(circle)
+    p = _position_after(api, 1.5)
+    assert p.x > 0.3 and p.y < -0.05 and p.vx > 0.2 and p.vy < 0, "north first, curving west"
+    api.wait_sim(2.0, timeout=10.0)
+    worst = 0.0
+    lead_s = 0.05  # the stream samples the client's view of sim time: 20 ms each way plus half a stream period
+    until = api.sim_t + 4.0
+    for msg in api.messages(15.0):
+        if msg.get_type() == "LOCAL_POSITION_NED":
+            expected = circle(msg.time_boot_ms * 1e-3 - lead_s)
+            worst = max(worst, math.dist((msg.x, msg.y, msg.z), (expected["x"], expected["y"], expected["z"])))
+        if msg.get_type() == "POSITION_TARGET_LOCAL_NED":
+            # The reference filter passes a feasible stream through: target speed is the commanded 0.5 m/s.
+            assert math.hypot(msg.vx, msg.vy) == pytest.approx(radius * omega, abs=0.05)
+            assert math.hypot(msg.afx, msg.afy) == pytest.approx(radius * omega**2, abs=0.05)
+        if api.sim_t > until:
+            break
+    assert api.sim_t > until
+    assert worst < 0.15, f"circle tracking error up to {worst:.3f} m"
+
+
+def _fly_yaw(api: MavClient) -> None:
+    api.stream(setpoint(position=HOVER, yaw=math.pi / 2))  # face east: NED yaw +90°
+    turning = api.wait_for("ATTITUDE", lambda m: m.yaw > 0.2, timeout=5.0, what="yawing right (positive)")
+    assert turning.yawspeed > 0
+    api.wait_for("ATTITUDE", lambda m: abs(m.yaw - math.pi / 2) < 0.03 and abs(m.yawspeed) < 0.05,
+                 timeout=10.0, what="facing east")
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert math.dist((p.x, p.y, p.z), HOVER) < 0.1, "turning in place"
+    # A yaw rate alone integrates the yaw: +0.5 rad/s is clockwise seen from above.
+    api.stream(setpoint(position=HOVER, yaw_rate=0.5))
+    api.wait_sim(1.5, timeout=6.0)
+    att = api.wait_for("ATTITUDE", timeout=1.0)
+    assert att.yawspeed == pytest.approx(0.5, abs=0.05)
+    assert att.yaw > math.pi / 2 + 0.3 or att.yaw < 0, "past east, toward south"
+
+
+def _fly_body_ned_velocity(api: MavClient) -> None:
+    api.stream(setpoint(position=HOVER, yaw=math.pi / 2))
+    api.wait_for("ATTITUDE", lambda m: abs(m.yaw - math.pi / 2) < 0.03, timeout=10.0, what="facing east")
+    start = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    # Forward 0.5 m/s and 0.2 m/s to the right in the body frame: facing east that is east and south.
+    api.stream(setpoint(velocity=(0.5, 0.2, 0.0), yaw=math.pi / 2, frame=R.MAV_FRAME_BODY_NED))
+    api.wait_sim(2.5, timeout=10.0)
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert p.vy == pytest.approx(0.5, abs=0.08), "forward is east"
+    assert p.vx == pytest.approx(-0.2, abs=0.08), "right is south"
+    assert abs(p.vz) < 0.08
+    assert p.y - start.y > 0.5 and p.x - start.x < -0.2 and abs(p.z - start.z) < 0.1
+
+
+@pytest.mark.parametrize("fly", [_fly_position_only, _fly_velocity_only, _fly_position_velocity_acceleration,
+                                 _fly_yaw, _fly_body_ned_velocity],
+                         ids=["position", "velocity", "position+velocity+acceleration", "yaw", "body-ned-velocity"])
+def test_setpoint_moves_the_vehicle_the_right_way(fcu_daemon, fly: Callable[[MavClient], None]):
+    fcu = fcu_daemon()
+    enter_offboard_hover(fcu.api, HOVER)
+    fly(fcu.api)
+    hb = fcu.api.heartbeat(timeout=2.0)
+    assert hb.custom_mode == PX4_MODES["OFFBOARD"], "still in OFFBOARD"
+
+
+def test_invalid_setpoint_is_refused_with_a_statustext_and_the_vehicle_holds(fcu_daemon):
+    fcu = fcu_daemon()
+    api = fcu.api
+    enter_offboard_hover(api, HOVER)
+    api.stream(None)
+    api.send_setpoint(setpoint(position=(math.nan, 0.0, -2.0)))
+    api.wait_for("STATUSTEXT", lambda m: "Offboard" in m.text, timeout=2.0, what="about the bad setpoint")
+    api.send_setpoint(setpoint(position=(0.0, 0.0, -2.0), frame=R.MAV_FRAME_GLOBAL))
+    api.wait_for("STATUSTEXT", lambda m: "frame" in m.text, timeout=2.0, what="about the frame")
+    api.stream(setpoint(position=HOVER))
+    p = _position_after(api, 1.0)
+    assert math.dist((p.x, p.y, p.z), HOVER) < 0.1
+
+
+# ------------------------------------------------------------------------- failsafe
+
+
+def test_lost_setpoints_hold_within_com_of_loss_t_then_land_and_disarm(fcu_daemon):
+    fcu = fcu_daemon()
+    api = fcu.api
+    loss_timeout = api.param_read("COM_OF_LOSS_T").param_value
+    assert loss_timeout == pytest.approx(1.0)
+    assert api.param_set("COM_FAIL_ACT_T", 1.0) == pytest.approx(1.0)  # hold 1 s, then land
+    assert api.param_set("COM_DISARM_LAND", 0.5) == pytest.approx(0.5)
+    # Heartbeats at 20 Hz, so the mode change is seen within 50 ms rather than a second.
+    assert api.set_message_interval(R.MAVLINK_MSG_ID_HEARTBEAT, 50_000) == R.MAV_RESULT_ACCEPTED
+    enter_offboard_hover(api, HOVER)
+    texts_before = len(api.statustexts)
+
+    api.stream(None)
+    stopped = api.last_setpoint_wall
+    api.wait_mode("HOLD", timeout=loss_timeout + 2.0, armed=True)
+    hold_after = time.monotonic() - stopped
+    assert loss_timeout - 0.1 < hold_after < loss_timeout + 0.5, f"HOLD {hold_after:.2f} s after the last setpoint"
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert math.dist((p.x, p.y, p.z), HOVER) < 0.15, "holding where it was"
+
+    api.wait_mode("LAND", timeout=3.0)
+    land_after = time.monotonic() - stopped
+    assert land_after == pytest.approx(loss_timeout + 1.0, abs=0.5), f"LAND {land_after:.2f} s after the last setpoint"
+    assert len(api.statustexts) > texts_before, "the failsafe is announced in a STATUSTEXT"
+    api.wait_for("EXTENDED_SYS_STATE", lambda m: m.landed_state == R.MAV_LANDED_STATE_ON_GROUND, timeout=10.0)
+    api.heartbeat(lambda m: not is_armed(m), timeout=3.0, what="disarmed after the landing")
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert abs(p.z) < 0.05 and math.hypot(p.x, p.y) < 0.15, "landed below the hover point"
+
+
+# ------------------------------------------------------------------------- transport delay
+
+
+def _setpoint_round_trips(api: MavClient, steps: int = 3) -> list[float]:
+    """Wall seconds from sending a step in the position setpoint to the first POSITION_TARGET_LOCAL_NED that
+    moves (the reference filter starts at once, with |a| = J·t).  Hovering in OFFBOARD; targets at 200 Hz."""
+    assert api.set_message_interval(R.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 5_000) == R.MAV_RESULT_ACCEPTED
+    delays = []
+    for i in range(steps):
+        here = (0.5 * (i % 2), 0.0, HOVER[2])
+        there = (0.5 * ((i + 1) % 2), 0.0, HOVER[2])
+        api.stream(setpoint(position=here, yaw=0.0))
+        api.wait_for("POSITION_TARGET_LOCAL_NED",
+                     lambda m: abs(m.x - here[0]) < 1e-3 and abs(m.vx) < 1e-3 and abs(m.afx) < 1e-3,
+                     timeout=10.0, what=f"at rest at {here}")
+        api.stream(setpoint(position=there, yaw=0.0))  # sent now
+        sent = api.last_setpoint_wall
+        api.wait_for("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.afx) > 0.05 or abs(m.vx) > 0.01,
+                     timeout=3.0, what=f"moving toward {there}")
+        delays.append(time.monotonic() - sent)
+    return delays
+
+
+def test_setpoint_to_telemetry_delay_reflects_the_injected_link_delay(fcu_daemon):
+    measured = {}
+    for link_delay in (0.1, 0.0):
+        fcu = fcu_daemon("--link-delay-s", str(link_delay))
+        enter_offboard_hover(fcu.api, HOVER, tolerance_m=0.2)
+        measured[link_delay] = statistics.median(_setpoint_round_trips(fcu.api))
+        fcu.stop()
+    slow, fast = measured[0.1], measured[0.0]
+    # Up and down the link: 2 x 0.1 s, plus the detection (a few ms of jerk-limited start) and the I/O.
+    assert 0.2 <= slow < 0.25, f"{slow:.3f} s with 0.1 s each way"
+    assert fast < 0.05, f"{fast:.3f} s with no delay"
+    assert slow - fast == pytest.approx(0.2, abs=0.03)
+
+
+# ------------------------------------------------------------------------- speed factor
+
+
+def _sim_rate(api: MavClient, wall_s: float) -> float:
+    """Simulated seconds per wall second over ``wall_s``, from time_boot_ms."""
+    api.wait_for("ATTITUDE", timeout=2.0)
+    sim0, wall0 = api.sim_t, time.monotonic()
+    for _ in api.messages(wall_s):
+        pass
+    return (api.sim_t - sim0) / (time.monotonic() - wall0)
+
+
+def test_speed_factor_10_runs_sim_time_10x_and_keeps_offboard_on_a_wall_clock_stream(fcu_daemon):
+    fcu = fcu_daemon("--speed-factor", "10")
+    api = fcu.api
+    assert _sim_rate(api, 2.0) == pytest.approx(10.0, rel=0.1)
+
+    enter_offboard_hover(api, HOVER, timeout=10.0)  # streaming at 20 Hz wall = 2 Hz simulated
+    modes = set()
+    until = time.monotonic() + 3.0  # 30 simulated seconds
+    for msg in api.messages(3.0):
+        if msg.get_type() == "HEARTBEAT":
+            modes.add(mode_name(msg))
+    assert modes == {"OFFBOARD"}
+    assert time.monotonic() >= until
+    # Slower still: 4 Hz wall is a setpoint every 2.5 simulated seconds, longer than COM_OF_LOSS_T in simulated
+    # time but not in wall time, which is what the timeout counts.
+    api.stream(setpoint(position=HOVER, yaw=0.0), rate_hz=4.0)
+    for msg in api.messages(3.0):
+        if msg.get_type() == "HEARTBEAT":
+            modes.add(mode_name(msg))
+    assert modes == {"OFFBOARD"}
+    assert math.dist((api.last["LOCAL_POSITION_NED"].x, api.last["LOCAL_POSITION_NED"].y,
+                      api.last["LOCAL_POSITION_NED"].z), HOVER) < 0.1
+    assert _sim_rate(api, 1.0) == pytest.approx(10.0, rel=0.1)
