@@ -1,7 +1,8 @@
 """One vehicle's flight core: controller -> input delay -> rotor limits -> plant, at a fixed step.
 
-Pure: simulated time advances by ``dt`` per :meth:`FlightCore.step`; nothing here reads a clock or
-does I/O.  ``fcu sim`` and the ``fcu run`` daemon both drive this class.  Core frame NWU/FLU.
+Pure: simulated time advances by ``dt`` per :meth:`FlightCore.step`; stepping reads no clock and
+does no I/O (importing the module hashes the kernel's source files, the key of numba's compile
+cache).  ``fcu sim`` and the ``fcu run`` daemon both drive this class.  Core frame NWU/FLU.
 
 A step is one call of the kernel :func:`core_step`, compiled by numba, which runs the pieces' own
 functions (:func:`~fcu.control.cascade.cascade_update`, :func:`~fcu.delay.delay_push`,
@@ -161,7 +162,9 @@ def compile_kernel(*, wait: bool = True) -> bool:
     ``wait=False`` does it in a background thread and returns at once; until it is ready,
     :meth:`FlightCore.step` runs the very same kernel interpreted (same results, ~15x real time).
     A daemon that must answer within a second of starting calls this first; otherwise the first
-    :class:`FlightCore` does it and waits.
+    :class:`FlightCore` does it and waits.  The compiler needs the GIL often: a loop that sleeps
+    between paced steps leaves it enough (a cold compile then ends ~7 s after start), one that
+    steps flat out starves it.
     """
     global _compiling
     with _compile_lock:
