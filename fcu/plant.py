@@ -110,6 +110,7 @@ def _euler_slopes(c, f, vx, vy, vz, ph, th, ps, dph, dth, dps):  # noqa: ANN001,
 def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
     """Advance the rigid body by h seconds with U = (thrust, tx, ty, tz) held constant (classical RK4)."""
     f = _forcing(s, c, thrust, tx, ty, tz)
+    resting, x0, y0 = s[LANDED] == 1.0, s[X], s[Y]
     vx, vy, vz = s[VX], s[VY], s[VZ]
     qw, qx, qy, qz = s[QW], s[QX], s[QY], s[QZ]
     wx, wy, wz = s[WX], s[WY], s[WZ]
@@ -139,8 +140,13 @@ def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kern
     s[WY] = wy + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
     s[WZ] = wz + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
     landed = _ground(s, f[0] * (1.0 - 2.0 * (qx * qx + qy * qy)) + f[3])
-    if landed:
-        # resting on its legs: level, not rotating, heading kept
+    if landed and resting:
+        # static friction: a vehicle that stays on the ground does not creep or turn
+        s[X], s[Y] = x0, y0
+        qw, qx, qy, qz = s[QW], s[QX], s[QY], s[QZ]
+        s[WX] = s[WY] = s[WZ] = 0.0
+    elif landed:
+        # touching down on its legs: level, not rotating, heading kept
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         qw, qx, qy, qz = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
         s[WX] = s[WY] = s[WZ] = 0.0
@@ -152,6 +158,7 @@ def rigid_body_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kern
 def euler_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
     """Advance the paper's Euler-angle model by h seconds with U held constant (classical RK4)."""
     f = _forcing(s, c, thrust, tx, ty, tz)
+    resting, x0, y0 = s[LANDED] == 1.0, s[X], s[Y]
     vx, vy, vz = s[VX], s[VY], s[VZ]
     ph, th, ps, dph, dth, dps = s[ROLL], s[PITCH], s[YAW], s[DROLL], s[DPITCH], s[DYAW]
     hh = 0.5 * h
@@ -171,6 +178,8 @@ def euler_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
         s[VX + i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
     landed = _ground(s, f[0] * math.cos(s[ROLL]) * math.cos(s[PITCH]) + f[3])
     if landed:
+        if resting:  # static friction: no creep, no turn
+            s[X], s[Y], s[YAW] = x0, y0, ps
         s[ROLL] = s[PITCH] = 0.0
         s[DROLL] = s[DPITCH] = s[DYAW] = 0.0
     s[LANDED] = 1.0 if landed else 0.0

@@ -96,3 +96,16 @@ def test_rigid_body_and_euler_models_agree_near_hover():
         b.step(DT, MG * 1.01, *torque)
     assert (a.x, a.y, a.z) == pytest.approx((b.x, b.y, b.z), abs=2e-3)
     assert a.euler() == pytest.approx(b.euler(), abs=5e-3)
+
+
+def test_a_vehicle_resting_on_the_ground_does_not_creep_under_the_disturbance():
+    from fcu.config import Config
+    from fcu.flight_core import FlightCore
+
+    core = FlightCore(Config(), position=(0.0, 0.0, 0.0), yaw=0.3)
+    for _ in range(20000):
+        core.step(None)  # motors off; the literal disturbance pushes +0.5 m/s² on every axis
+    p = core.plant
+    assert p.landed
+    assert (p.x, p.y, p.z) == (0.0, 0.0, 0.0)
+    assert p.euler()[2] == pytest.approx(0.3, abs=1e-12)
