@@ -346,7 +346,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         conn = mavutil.mavlink_connection(args.connect, source_system=255, source_component=190)
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, OverflowError) as err:
         print(f"gcs fly: cannot open {args.connect}: {err}", file=sys.stderr)
         return 2
     try:

@@ -154,8 +154,10 @@ def read_flight_csv(out_dir: str | Path) -> dict[str, np.ndarray]:
             reader = csv.reader(f)
             header = next(reader)
             rows = list(reader)
-    except (OSError, StopIteration) as err:
-        raise ValueError(f"{path}: cannot read a flight recording ({err or 'empty file'})") from None
+    except OSError as err:
+        raise ValueError(f"{path}: cannot read a flight recording ({err.strerror})") from None
+    except StopIteration:
+        raise ValueError(f"{path}: empty, not a flight recording") from None
     missing = set(FLIGHT_COLUMNS) - set(header)
     if missing:
         raise ValueError(f"{path}: not a flight recording, missing columns {', '.join(sorted(missing))}")
