@@ -3,7 +3,8 @@
 Steps, each checked (a refusal names the step and the MAV_RESULT): heartbeat -> telemetry rates ->
 arm -> NAV_TAKEOFF -> approach (stream the trajectory's start point, switch to OFFBOARD, settle
 there) -> trajectory (SET_POSITION_TARGET_LOCAL_NED with position, velocity, acceleration
-feed-forward and yaw) -> HOLD -> LAND -> disarmed.  Ctrl-C or a failure once armed lands first.
+feed-forward and yaw) -> HOLD -> LAND -> disarmed.  Ctrl-C, SIGTERM or a failure once armed
+lands first.
 
 The trajectory runs on the FCU's simulated clock, estimated from the telemetry's time_boot_ms and
 led by the measured link round trip (TIMESYNC), so each setpoint is the reference for the moment
@@ -19,6 +20,7 @@ import itertools
 import logging
 import math
 import os
+import signal
 import sys
 import time
 from collections import deque
@@ -292,6 +294,8 @@ class Session:
             m = self.m
             self.conn.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)
             self.recorder.flush()
+            if self.zenoh is not None:
+                self.zenoh.flush()
         if self.stream is not None and self.target is not None and now >= self._next_stream_s:
             self._next_stream_s += self._stream_period_s
             if self._next_stream_s <= now:
@@ -328,6 +332,18 @@ def wait_for_vehicle(conn: Any, timeout_s: float, url: str) -> list[Any]:
             seen.append(msg)
             if msg.get_type() == "HEARTBEAT" and conn.probably_vehicle_heartbeat(msg):
                 return seen
+
+
+def _sigterm_as_interrupt() -> Any:
+    """Make SIGTERM land the vehicle like Ctrl-C; the previous handler (None off the main thread)."""
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: signals stay as they are
+        return None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -376,9 +392,12 @@ def run(args: argparse.Namespace) -> int:
         tlog.write(bytes(msg.get_msgbuf()), time.time())
         session.handle(msg)
     record_link(conn.mav, tlog)
+    previous_sigterm = _sigterm_as_interrupt()
     try:
         code = _Flight(session, trajectory, args, info).run()
     finally:
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
         session.close()
         recorder.close()
         tlog.close()
@@ -500,6 +519,7 @@ class _Flight:
         self.armed = False
 
     def _land_after_failure(self) -> None:
+        self.s.recorder.end_trajectory(self.s.clock.now(time.monotonic()))
         try:
             self._land()
             print("gcs fly: landed and disarmed", file=sys.stderr)

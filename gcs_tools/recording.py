@@ -81,6 +81,12 @@ class FlightRecorder:
         """From simulated time ``t0_s`` on, rows carry ``trajectory.sample(t_s - t0_s)`` (NWU)."""
         self._trajectory, self._t0_s, self._duration_s = trajectory, t0_s, duration_s
 
+    def end_trajectory(self, t_end_s: float) -> None:
+        """The trajectory was left at simulated time ``t_end_s`` (interrupted, or a failure): later
+        rows are not part of it.  A no-op after its natural end."""
+        if self._trajectory is not None:
+            self._duration_s = max(0.0, min(self._duration_s, t_end_s - self._t0_s))
+
     def on_message(self, msg: Any) -> None:
         kind = msg.get_type()
         if kind == "LOCAL_POSITION_NED":
@@ -224,6 +230,10 @@ class ZenohRecorder:
                 t = None
             self._csv.writerow((now, str(sample.key_expr), "" if t is None else t, text))
             self.samples += 1
+
+    def flush(self) -> None:
+        if not self._file.closed:
+            self._file.flush()
 
     def close(self) -> None:
         if self._file.closed:

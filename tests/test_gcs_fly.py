@@ -344,3 +344,25 @@ def test_ctrl_c_in_flight_lands_before_exiting(fcu_daemon, tmp_path):
     last_hb = [m for m in msgs if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1][-1]
     assert not last_hb.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
     assert not (out / "metrics.json").exists(), "no figures or metrics of an interrupted flight"
+
+
+def test_sigterm_in_flight_lands_like_ctrl_c(fcu_daemon, tmp_path):
+    import signal
+
+    fcu, port = _daemon_for_gcs(fcu_daemon, "--speed-factor", "4")
+    out = tmp_path / "terminated"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs_tools", "fly", "--connect", f"udpin:127.0.0.1:{port}", "--out", str(out),
+         "--trajectory", "hover"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+    )
+    try:
+        first = proc.stdout.readline()
+        assert first.startswith("trajectory"), first + proc.stderr.read()
+        proc.terminate()
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "landed and disarmed" in stderr, stdout + stderr + fcu.diagnose()
+    assert read_flight_csv(out)["phase"][-1] == "land", "the CSV is complete up to the landing"
