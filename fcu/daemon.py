@@ -85,8 +85,9 @@ def open_links(cfg: Config, instance: int) -> tuple[UdpLink, UdpLink]:
             for link in links:
                 link.close()
             raise
+    for link in links:  # logged once both are open, so a port in use is the only line printed
         log.info("%s link: local udp port %d -> %s:%d (transport delay %.1f ms each way)",
-                 name, links[-1].local_address[1], *target, delay * 1e3)
+                 link.name, link.local_address[1], *link.remote, delay * 1e3)
     return links[0], links[1]
 
 

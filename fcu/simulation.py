@@ -65,9 +65,10 @@ def simulate(cfg: Config, *, seed: int | None = None) -> SimResult:
     record = flat.extend
     status, reason = ExitStatus.COMPLETE, None
     wall0 = time.perf_counter()
+    ref = sample(0.0)
     for _ in range(steps):
-        ref = sample(core.t)
         step(ref)
+        ref = sample(core.t)  # the next step's reference is this sample's: compare p(t) with p_ref(t)
         record(state[X:Z + 1].tolist())
         record(ref[:3])
         record(euler())
