@@ -18,6 +18,7 @@ from typing import Any
 from fcu.autopilot import Autopilot
 from fcu.cli_util import OneLineParser, fail
 from fcu.config import Config, ConfigError, load_config, parse_host_port, with_override
+from fcu.flight_core import compile_kernel
 from fcu.mavlink import px4
 from fcu.mavlink.link import LinkError, UdpLink
 from fcu.mavlink.server import MavlinkServer
@@ -184,6 +185,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    # The first run after an install compiles the core (~4 s): it does so in the background while the
+    # same kernel runs interpreted, so the first HEARTBEAT still goes out at once.
+    compile_kernel(wait=False)
     try:
         cfg = resolve_config(args)
         daemon = Daemon(cfg, args.instance, status_interval=args.status_interval)

@@ -431,3 +431,11 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Itera
     if report.failed:
         for i, daemon in enumerate(getattr(item, "fcu_daemons", [])):
             report.sections.append((f"fcu run #{i} stderr", daemon.stderr_text()[-6000:]))
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the flight core's kernel once, before any test: every ``fcu run`` started later loads it
+    from the on-disk cache instead of compiling it in the background during a timed test."""
+    from fcu.flight_core import compile_kernel
+
+    compile_kernel(wait=True)
