@@ -65,6 +65,13 @@ def run(args: argparse.Namespace) -> int:
     flight_dir, sim_dir = args.out / "flight", args.out / "sim"
     flight_dir.mkdir(parents=True, exist_ok=True)
     sim_dir.mkdir(parents=True, exist_ok=True)
+    # A fresh install compiles the flight core once (~5 s).  Done here, up front, fcu run loads it from
+    # the cache; otherwise it would compile in the background during the flight and stall its loop.
+    from fcu.flight_core import compile_kernel
+
+    if not compile_kernel(wait=False):
+        print("compiling the flight core (first run after an install only) ...")
+        compile_kernel(wait=True)
     api_port, zenoh_port = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
     fcu_log = args.out / "fcu.log"
     print(f"starting fcu run --config {config} (log: {fcu_log})")
