@@ -243,35 +243,30 @@ def test_setpoint_to_telemetry_delay_reflects_the_injected_link_delay(fcu_daemon
 # ------------------------------------------------------------------------- speed factor
 
 
-def _sim_rate(api: MavClient, wall_s: float) -> float:
-    """Simulated seconds per wall second over ``wall_s``, from time_boot_ms."""
+def _modes_and_sim_rate(api: MavClient, wall_s: float) -> tuple[set[str], float]:
+    """The modes every HEARTBEAT showed over ``wall_s`` wall seconds, and simulated seconds per wall second
+    over that window (from time_boot_ms)."""
     api.wait_for("ATTITUDE", timeout=2.0)
     sim0, wall0 = api.sim_t, time.monotonic()
-    for _ in api.messages(wall_s):
-        pass
-    return (api.sim_t - sim0) / (time.monotonic() - wall0)
+    modes = set()
+    for msg in api.messages(wall_s):
+        if msg.get_type() == "HEARTBEAT":
+            modes.add(mode_name(msg))
+    return modes, (api.sim_t - sim0) / (time.monotonic() - wall0)
 
 
 def test_speed_factor_10_runs_sim_time_10x_and_keeps_offboard_on_a_wall_clock_stream(fcu_daemon):
     fcu = fcu_daemon("--speed-factor", "10")
     api = fcu.api
-    assert _sim_rate(api, 2.0) == pytest.approx(10.0, rel=0.1)
-
     enter_offboard_hover(api, HOVER, timeout=10.0)  # streaming at 20 Hz wall = 2 Hz simulated
-    modes = set()
-    until = time.monotonic() + 3.0  # 30 simulated seconds
-    for msg in api.messages(3.0):
-        if msg.get_type() == "HEARTBEAT":
-            modes.add(mode_name(msg))
+    modes, rate = _modes_and_sim_rate(api, 3.0)  # 30 simulated seconds
     assert modes == {"OFFBOARD"}
-    assert time.monotonic() >= until
+    assert rate == pytest.approx(10.0, rel=0.1), f"{rate:.2f} simulated s per wall s"
     # Slower still: 4 Hz wall is a setpoint every 2.5 simulated seconds, longer than COM_OF_LOSS_T in simulated
     # time but not in wall time, which is what the timeout counts.
     api.stream(setpoint(position=HOVER, yaw=0.0), rate_hz=4.0)
-    for msg in api.messages(3.0):
-        if msg.get_type() == "HEARTBEAT":
-            modes.add(mode_name(msg))
+    modes, rate = _modes_and_sim_rate(api, 3.0)
     assert modes == {"OFFBOARD"}
-    assert math.dist((api.last["LOCAL_POSITION_NED"].x, api.last["LOCAL_POSITION_NED"].y,
-                      api.last["LOCAL_POSITION_NED"].z), HOVER) < 0.1
-    assert _sim_rate(api, 1.0) == pytest.approx(10.0, rel=0.1)
+    assert rate == pytest.approx(10.0, rel=0.1), f"{rate:.2f} simulated s per wall s"
+    p = api.wait_for("LOCAL_POSITION_NED", timeout=1.0)
+    assert math.dist((p.x, p.y, p.z), HOVER) < 0.1
