@@ -17,8 +17,9 @@ import pytest  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from fcu.reference import Reference  # noqa: E402
-from gcs_tools.fly import CsvTrajectory, SimClock, load_trajectory, setpoint_ned  # noqa: E402
 from gcs_tools.recording import FlightRecorder, read_flight_csv  # noqa: E402
+from gcs_tools.session import SimClock, setpoint_ned  # noqa: E402
+from gcs_tools.trajectories import CsvTrajectory, load_trajectory  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
