@@ -133,13 +133,11 @@ class Autopilot:
         return self.vehicle.set_mode(mode, self._now(wall_t))
 
     def takeoff(self, altitude_amsl_m: float, wall_t: float) -> CommandResult:
-        """MAV_CMD_NAV_TAKEOFF: to param7 when it is a finite AMSL altitude above home (as PX4 reads
-        it), else to MIS_TAKEOFF_ALT (so an ArduPilot-style relative param7 of 10 does not mean −478 m)."""
+        """MAV_CMD_NAV_TAKEOFF: to MIS_TAKEOFF_ALT when param7 is NaN; else param7 is an AMSL altitude,
+        as PX4 reads it, and one at or below home (e.g. an ArduPilot-style relative 10 m) is DENIED."""
         relative = None
         if isinstance(altitude_amsl_m, float) and math.isfinite(altitude_amsl_m):
             relative = altitude_amsl_m - self.cfg.home.alt_m
-            if relative <= 0.0:
-                relative = None
         return self.vehicle.takeoff(relative, self._now(wall_t))
 
     def offboard_setpoint(self, msg: Any, wall_t: float) -> str | None:
