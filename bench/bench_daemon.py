@@ -15,11 +15,6 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import select
-import signal
-import socket
-import struct
-import subprocess
 import sys
 import tempfile
 import time
@@ -27,42 +22,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink2
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-REPO = Path(__file__).resolve().parents[1]
-CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+from _common import FcuRun, cpu_seconds  # noqa: E402
+
 STATUS_RE = re.compile(r"jitter p50 ([\d.]+) p99 ([\d.]+) ms overruns (\d+) cpu ([\d.]+) us/step")
-ATTITUDE_ID = mavlink2.MAVLINK_MSG_ID_ATTITUDE
 WARM_UP_S = 2.0
-
-
-def free_udp_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
-
-
-def attitude_time_s(datagram: bytes) -> float | None:
-    """time_boot_ms of a MAVLink 2 ATTITUDE datagram (the first payload field), in seconds; None otherwise.
-    Read straight from the frame: parsing every datagram with pymavlink would load the machine we measure."""
-    if len(datagram) < 14 or datagram[0] != 0xFD:
-        return None
-    msg_id = datagram[7] | datagram[8] << 8 | datagram[9] << 16
-    if msg_id != ATTITUDE_ID:
-        return None
-    return struct.unpack_from("<I", datagram, 10)[0] * 1e-3
-
-
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a process, from /proc/<pid>/stat (fields 14 and 15, after the parenthesised name)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) * CLOCK_TICK_S
 
 
 @dataclass
@@ -72,95 +37,35 @@ class Sample:
     cpu: float
 
 
-class DaemonRun:
-    """One ``fcu run`` with both links aimed at sockets drained here."""
+class DaemonRun(FcuRun):
+    """One ``fcu run`` at ``speed_factor`` with a status line every second."""
 
-    def __init__(self, speed_factor: float, *, zenoh: bool, fly: bool, log_dir: Path) -> None:
-        self.sinks = []
-        for _ in range(2):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            s.setblocking(False)
-            self.sinks.append(s)
-        gcs_local, self.api_local = free_udp_ports(2)
-        args = [sys.executable, "-m", "fcu", "run", "--speed-factor", str(speed_factor), "--status-interval", "1",
-                "--gcs-udp", f"127.0.0.1:{self.sinks[0].getsockname()[1]}",
-                "--api-udp", f"127.0.0.1:{self.sinks[1].getsockname()[1]}",
-                "--gcs-local-port", str(gcs_local), "--api-local-port", str(self.api_local)]
+    def __init__(self, speed_factor: float, *, zenoh: bool, log_dir: Path) -> None:
+        args = ["--speed-factor", str(speed_factor), "--status-interval", "1"]
         if not zenoh:
             args.append("--no-zenoh")
-        self.stderr_path = log_dir / f"fcu-run-{speed_factor:g}x.stderr"
-        with open(self.stderr_path, "wb") as err:
-            self.proc = subprocess.Popen(args, cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                         stderr=err)
-        self.sim_t = -1.0
-        self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
-        self.fly = fly
-
-    def drain(self, duration: float) -> None:
-        """Read everything the daemon sends for ``duration`` wall seconds, tracking simulated time."""
-        until = time.monotonic() + duration
-        while (left := until - time.monotonic()) > 0:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"fcu run exited with {self.proc.returncode}:\n{self.stderr_tail()}")
-            ready, _, _ = select.select(self.sinks, [], [], min(left, 0.05))
-            for s in ready:
-                while True:
-                    try:
-                        data = s.recv(2048)
-                    except BlockingIOError:
-                        break
-                    t = attitude_time_s(data)
-                    if t is not None and t > self.sim_t:
-                        self.sim_t = t
-
-    def start(self, timeout: float = 15.0) -> None:
-        until = time.monotonic() + timeout
-        while self.sim_t < 0:
-            if time.monotonic() > until:
-                raise RuntimeError(f"no telemetry from fcu run within {timeout} s:\n{self.stderr_tail()}")
-            self.drain(0.1)
-        if self.fly:
-            nan = float("nan")
-            for command, params in ((mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
-                                    (mavlink2.MAV_CMD_NAV_TAKEOFF, (nan,) * 7)):
-                frame = self.mav.command_long_encode(1, 1, command, 0, *params).pack(self.mav)
-                self.sinks[1].sendto(frame, ("127.0.0.1", self.api_local))
-                self.drain(0.2)
+        super().__init__(f"{speed_factor:g}x", args, log_dir / f"fcu-run-{speed_factor:g}x.stderr")
 
     def sample(self) -> Sample:
         return Sample(time.monotonic(), self.sim_t, cpu_seconds(self.proc.pid))
 
-    def stderr_tail(self, lines: int = 10) -> str:
-        return "\n".join(self.stderr_path.read_text(errors="replace").splitlines()[-lines:])
-
     def last_status(self) -> tuple[float, float, int, float] | None:
         """(jitter p50 ms, p99 ms, overruns, cpu us/step) from the daemon's latest status line."""
-        matches = STATUS_RE.findall(self.stderr_path.read_text(errors="replace"))
+        matches = STATUS_RE.findall(self.stderr_text())
         if not matches:
             return None
         p50, p99, overruns, cpu = matches[-1]
         return float(p50), float(p99), int(overruns), float(cpu)
 
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(5.0)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for s in self.sinks:
-            s.close()
-        return self.proc.returncode
-
 
 def measure(speed_factor: float, duration: float, *, zenoh: bool, fly: bool, log_dir: Path
             ) -> tuple[float, float, tuple[float, float, int, float] | None]:
     """(achieved simulated seconds per wall second, CPU seconds per simulated second, status) of one run."""
-    run = DaemonRun(speed_factor, zenoh=zenoh, fly=fly, log_dir=log_dir)
+    run = DaemonRun(speed_factor, zenoh=zenoh, log_dir=log_dir)
     try:
-        run.start()
+        run.wait_for_telemetry()
+        if fly:
+            run.take_off()
         run.drain(WARM_UP_S)
         a = run.sample()
         run.drain(duration)

@@ -27,11 +27,7 @@ import argparse
 import json
 import os
 import re
-import select
-import signal
 import socket
-import struct
-import subprocess
 import sys
 import tempfile
 import threading
@@ -41,38 +37,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
-from pymavlink.dialects.v20 import common as mavlink2
 
-REPO = Path(__file__).resolve().parents[1]
-CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import FcuRun, cpu_seconds, free_ports  # noqa: E402
+
 STATUS_RE = re.compile(r"t ([\d.]+) s \| (\S+) (armed|disarmed) .*jitter p50 ([\d.]+) p99 ([\d.]+) ms "
                        r"overruns (\d+) cpu ([\d.]+) us/step")
 SEQ_RE = re.compile(rb'"seq":(\d+)')
-ATTITUDE_ID = mavlink2.MAVLINK_MSG_ID_ATTITUDE
 PERIODIC_KEYS = ("state", "setpoint", "control/position", "control/attitude", "actuators", "timing", "link")
 STATUS_INTERVAL_S = 5.0
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a process (all threads), from /proc/<pid>/stat (fields 14, 15 after the name)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) * CLOCK_TICK_S
-
-
-def attitude_time_s(datagram: bytes) -> float | None:
-    """time_boot_ms of a MAVLink 2 ATTITUDE datagram in seconds, read from the frame (cheaper than pymavlink)."""
-    if len(datagram) < 14 or datagram[0] != 0xFD:
-        return None
-    if datagram[7] | datagram[8] << 8 | datagram[9] << 16 != ATTITUDE_ID:
-        return None
-    return struct.unpack_from("<I", datagram, 10)[0] * 1e-3
 
 
 @dataclass
@@ -136,26 +110,15 @@ class Result:
     notes: list[str] = field(default_factory=list)
 
 
-class DaemonRun:
-    """One ``fcu run`` at ``speed_factor`` with both links aimed at sockets drained here."""
+class DaemonRun(FcuRun):
+    """One ``fcu run`` at ``speed_factor``, the zenoh plane off or listening on ``endpoint``, its status line
+    every ``STATUS_INTERVAL_S``."""
 
     def __init__(self, name: str, speed_factor: float, log_dir: Path, *, zenoh_on: bool,
                  rates_hz: dict[str, float] | None) -> None:
-        self.name = name
-        self.sinks = []
-        for _ in range(2):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            s.setblocking(False)
-            self.sinks.append(s)
-        self.api_local = free_port(socket.SOCK_DGRAM)
-        self.endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+        self.endpoint = f"tcp/127.0.0.1:{free_ports(1, socket.SOCK_STREAM)[0]}"
         slug = re.sub(r"\W+", "-", name).strip("-")
-        args = [sys.executable, "-m", "fcu", "run", "--speed-factor", str(speed_factor),
-                "--status-interval", str(STATUS_INTERVAL_S),
-                "--gcs-udp", f"127.0.0.1:{self.sinks[0].getsockname()[1]}",
-                "--api-udp", f"127.0.0.1:{self.sinks[1].getsockname()[1]}",
-                "--gcs-local-port", str(free_port(socket.SOCK_DGRAM)), "--api-local-port", str(self.api_local)]
+        args = ["--speed-factor", str(speed_factor), "--status-interval", str(STATUS_INTERVAL_S)]
         if not zenoh_on:
             args.append("--no-zenoh")
         else:
@@ -164,47 +127,11 @@ class DaemonRun:
             config = log_dir / f"{slug}.yaml"
             config.write_text(json.dumps({"zenoh": {"rates_hz": rates_hz}}))  # JSON is YAML
             args += ["--config", str(config)]
-        self.stderr_path = log_dir / f"{slug}.stderr"
-        with open(self.stderr_path, "wb") as err:
-            self.proc = subprocess.Popen(args, cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                         stderr=err)
-        self.sim_t = -1.0
-        self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
-
-    def drain(self, duration: float) -> None:
-        """Read everything the daemon sends for ``duration`` wall seconds, tracking simulated time."""
-        until = time.monotonic() + duration
-        while (left := until - time.monotonic()) > 0:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"{self.name}: fcu run exited with {self.proc.returncode}:\n{self.stderr_tail()}")
-            ready, _, _ = select.select(self.sinks, [], [], min(left, 0.05))
-            for s in ready:
-                while True:
-                    try:
-                        data = s.recv(2048)
-                    except BlockingIOError:
-                        break
-                    t = attitude_time_s(data)
-                    if t is not None and t > self.sim_t:
-                        self.sim_t = t
-
-    def take_off(self, timeout: float = 15.0) -> None:
-        until = time.monotonic() + timeout
-        while self.sim_t < 0:
-            if time.monotonic() > until:
-                raise RuntimeError(f"{self.name}: no telemetry within {timeout} s:\n{self.stderr_tail()}")
-            self.drain(0.1)
-        nan = float("nan")
-        for command, params in ((mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
-                                (mavlink2.MAV_CMD_NAV_TAKEOFF, (nan,) * 7)):
-            frame = self.mav.command_long_encode(1, 1, command, 0, *params).pack(self.mav)
-            self.sinks[1].sendto(frame, ("127.0.0.1", self.api_local))
-            self.drain(0.2)
+        super().__init__(name, args, log_dir / f"{slug}.stderr")
 
     def statuses(self) -> list[Status]:
-        text = self.stderr_path.read_text(errors="replace")
         return [Status(float(t), mode, armed == "armed", float(p50), float(p99), int(overruns), float(step))
-                for t, mode, armed, p50, p99, overruns, step in STATUS_RE.findall(text)]
+                for t, mode, armed, p50, p99, overruns, step in STATUS_RE.findall(self.stderr_text())]
 
     def wait_status(self, after_sim_t: float, timeout: float) -> Status:
         """The first status line printed at simulated time >= ``after_sim_t``."""
@@ -214,23 +141,8 @@ class DaemonRun:
             if found:
                 return found[0]
             if time.monotonic() > until:
-                raise RuntimeError(f"{self.name}: no status line after t = {after_sim_t:.1f} s:\n{self.stderr_tail()}")
+                raise RuntimeError(f"{self.label}: no status line after t = {after_sim_t:.1f} s:\n{self.stderr_tail()}")
             self.drain(0.1)
-
-    def stderr_tail(self, lines: int = 10) -> str:
-        return "\n".join(self.stderr_path.read_text(errors="replace").splitlines()[-lines:])
-
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(5.0)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for s in self.sinks:
-            s.close()
-        return self.proc.returncode
 
 
 def measure(name: str, *, zenoh_on: bool, subscribe: bool, rates_hz: dict[str, float] | None, warm_up: float,
@@ -241,6 +153,7 @@ def measure(name: str, *, zenoh_on: bool, subscribe: bool, rates_hz: dict[str, f
     sub = None
     timeout = STATUS_INTERVAL_S + 5.0
     try:
+        run.wait_for_telemetry()
         run.take_off()
         if subscribe:
             sub = Subscriber(run.endpoint)

@@ -1,0 +1,131 @@
+"""What the ``fcu run`` benchmarks share: the daemon as a measured subprocess, its CPU time and its simulated time.
+
+Imported by the bench scripts, which put this folder on ``sys.path`` (they run as ``python bench/<script>.py``).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+REPO = Path(__file__).resolve().parents[1]
+CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+ATTITUDE_ID = mavlink2.MAVLINK_MSG_ID_ATTITUDE
+
+
+def free_ports(n: int, kind: int = socket.SOCK_DGRAM) -> list[int]:
+    """``n`` distinct free loopback ports of socket type ``kind`` (bound together, so none repeats)."""
+    socks = [socket.socket(socket.AF_INET, kind) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+def attitude_time_s(datagram: bytes) -> float | None:
+    """time_boot_ms of a MAVLink 2 ATTITUDE datagram (the first payload field), in seconds; None otherwise.
+    Read straight from the frame: parsing every datagram with pymavlink would load the machine we measure."""
+    if len(datagram) < 14 or datagram[0] != 0xFD:
+        return None
+    msg_id = datagram[7] | datagram[8] << 8 | datagram[9] << 16
+    if msg_id != ATTITUDE_ID:
+        return None
+    return struct.unpack_from("<I", datagram, 10)[0] * 1e-3
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (all threads), from /proc/<pid>/stat (fields 14 and 15, after the
+    parenthesised name)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) * CLOCK_TICK_S
+
+
+class FcuRun:
+    """One ``fcu run`` subprocess (``extra_args`` appended) with both MAVLink links aimed at sockets drained
+    here; ``sim_t`` is the latest simulated time seen on its ATTITUDE stream (-1 before any).  ``label``
+    starts every error message."""
+
+    def __init__(self, label: str, extra_args: Sequence[str], stderr_path: Path) -> None:
+        self.label = label
+        self.sinks = []
+        for _ in range(2):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            s.setblocking(False)
+            self.sinks.append(s)
+        gcs_local, self.api_local = free_ports(2)
+        args = [sys.executable, "-m", "fcu", "run",
+                "--gcs-udp", f"127.0.0.1:{self.sinks[0].getsockname()[1]}",
+                "--api-udp", f"127.0.0.1:{self.sinks[1].getsockname()[1]}",
+                "--gcs-local-port", str(gcs_local), "--api-local-port", str(self.api_local), *extra_args]
+        self.stderr_path = stderr_path
+        with open(self.stderr_path, "wb") as err:
+            self.proc = subprocess.Popen(args, cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                         stderr=err)
+        self.sim_t = -1.0
+        self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+
+    def drain(self, duration: float) -> None:
+        """Read everything the daemon sends for ``duration`` wall seconds, tracking simulated time."""
+        until = time.monotonic() + duration
+        while (left := until - time.monotonic()) > 0:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"{self.label}: fcu run exited with {self.proc.returncode}:\n{self.stderr_tail()}")
+            ready, _, _ = select.select(self.sinks, [], [], min(left, 0.05))
+            for s in ready:
+                while True:
+                    try:
+                        data = s.recv(2048)
+                    except BlockingIOError:
+                        break
+                    t = attitude_time_s(data)
+                    if t is not None and t > self.sim_t:
+                        self.sim_t = t
+
+    def wait_for_telemetry(self, timeout: float = 15.0) -> None:
+        until = time.monotonic() + timeout
+        while self.sim_t < 0:
+            if time.monotonic() > until:
+                raise RuntimeError(f"{self.label}: no telemetry from fcu run within {timeout} s:\n{self.stderr_tail()}")
+            self.drain(0.1)
+
+    def take_off(self) -> None:
+        """Arm and NAV_TAKEOFF over the API link (the daemon then holds at the takeoff altitude)."""
+        nan = float("nan")
+        for command, params in ((mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
+                                (mavlink2.MAV_CMD_NAV_TAKEOFF, (nan,) * 7)):
+            frame = self.mav.command_long_encode(1, 1, command, 0, *params).pack(self.mav)
+            self.sinks[1].sendto(frame, ("127.0.0.1", self.api_local))
+            self.drain(0.2)
+
+    def stderr_text(self) -> str:
+        return self.stderr_path.read_text(errors="replace")
+
+    def stderr_tail(self, lines: int = 10) -> str:
+        return "\n".join(self.stderr_text().splitlines()[-lines:])
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        for s in self.sinks:
+            s.close()
+        return self.proc.returncode
