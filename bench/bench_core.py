@@ -14,7 +14,8 @@ A script, not a test: ``python bench/bench_core.py [--runs N] [--json FILE] [--n
   (controller with its attitude feedback, delay, mixer, plant, checks): the recorded flight is
   replayed through each piece alone in a compiled loop, each fed what the piece before produced,
   and must end in the very state ``FlightCore.step`` ended in; and what ``simulate`` spends per
-  step on recording the history.  Every figure is a loop over all steps timed as a whole.  (On an
+  step on recording the history.  Every figure is a loop over all steps timed as a whole, the
+  least of ``--runs`` runs.  (On an
   older checkout without the compiled kernel: each component through its Python entry point,
   ``Cascade.update``, ``plant.step``, ..., one ``perf_counter`` pair around each);
 * ``startup_s``: wall time of ``python -m fcu sim --duration 0.1`` with an empty compile cache (cold:
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import json
 import math
 import os
@@ -87,17 +89,32 @@ def breakdown(cfg, steps: int) -> dict[str, float]:  # noqa: ANN001
     arrays, advance, kernel, noop = core._arrays, core.disturbance.advance, fc.core_step, _noop_like(fc.interpreted_core_step)
     kernel_us = _loop_us(lambda: [kernel(fc.UPDATE, advance(), *arrays, *ref) for ref in refs], steps)
     noop_us = _loop_us(lambda: [noop(fc.UPDATE, 0, *arrays, *ref) for ref in refs], steps)
-    result["FlightCore.step: Python part"] = step_us - kernel_us
-    result["  kernel call: dispatch"] = noop_us
-    result["  kernel call: compiled work"] = kernel_us - noop_us
+    result.update({"step": step_us, "kernel": kernel_us, "noop": noop_us})
     result.update(_replay(cfg, refs))
     return result
 
 
+def _derive(raw: dict[str, float]) -> dict[str, float]:
+    """The breakdown's lines from the raw loop timings of :func:`breakdown`."""
+    if "step" not in raw:
+        return raw
+    out = {"trajectory sample": raw["trajectory sample"],
+           "FlightCore.step: Python part": raw["step"] - raw["kernel"],
+           "  kernel call: dispatch": raw["noop"],
+           "  kernel call: compiled work": raw["kernel"] - raw["noop"]}
+    out.update({k: v for k, v in raw.items() if k.startswith("    ")})
+    return out
+
+
 def _loop_us(fn, steps: int) -> float:  # noqa: ANN001
-    t0 = time.perf_counter()
-    fn()
-    return 1e6 * (time.perf_counter() - t0) / steps
+    """µs per step of ``fn`` (a loop over all steps), with the garbage collector off, as timeit does."""
+    gc.disable()
+    try:
+        t0 = time.perf_counter()
+        fn()
+        return 1e6 * (time.perf_counter() - t0) / steps
+    finally:
+        gc.enable()
 
 
 @functools.cache
@@ -314,7 +331,8 @@ def main() -> int:
     report["position_rmse_after_5s_m"] = runs[0][1]
     breakdown(cfg, 10)  # compiles what the breakdown calls
     parts = [breakdown(cfg, steps) for _ in range(args.runs)]
-    report["breakdown_us"] = {name: statistics.median(p[name] for p in parts) for name in parts[0]}
+    # the least of the runs for each timed loop: load on the machine only ever adds to them
+    report["breakdown_us"] = _derive({name: min(p[name] for p in parts) for name in parts[0]})
     report["flight_core_step_us"] = 1e6 / report["steps_per_s"]
     report["simulate_step_us"] = 1e6 / (report["realtime_factor"] * cfg.rates.plant_hz)
     if "trajectory sample" in report["breakdown_us"]:
