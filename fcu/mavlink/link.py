@@ -91,6 +91,7 @@ class UdpLink:
         max_peers: int = 8,
         max_datagrams_per_receive: int = 256,
         queue_capacity: int = 20000,
+        receive_buffer_bytes: int = 1 << 20,
     ) -> None:
         self.name = name
         self.peer_timeout_s = peer_timeout_s
@@ -108,6 +109,9 @@ class UdpLink:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.setblocking(False)
+            # The default (~200 KiB, ~200 small datagrams) overflows in 20 ms of a 10 kHz setpoint flood, so a
+            # short stall of the loop would lose the commands in it; the kernel caps this at net.core.rmem_max.
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
             self._sock.bind((bind_host, local_port))
         except OSError as err:
             self._sock.close()
