@@ -30,7 +30,7 @@ from fcu.control.cascade import Cascade, cascade_update
 from fcu.delay import delay_push, make_input_delay
 from fcu.disturbance import Disturbance
 from fcu.mixer import Mixer, allocate
-from fcu.plant import DPX, VX, VY, VZ, X, Y, Z, body_rates, euler_and_rates, is_finite, make_plant, plant_step
+from fcu.plant import DPX, VX, VY, VZ, X, Y, Z, body_rates, cos_tilt, euler_and_rates, is_finite, make_plant, plant_step
 from fcu.reference import Reference
 
 U4 = tuple[float, float, float, float]
@@ -47,12 +47,13 @@ U_CMD, U_APPLIED, ROTORS = 0, 4, 8  # 4 slots each
 SATURATED, SATURATION_STEPS = 12, 13
 N_OUTPUTS = 14
 # The codes the kernel returns (0: none)
-CONTROLLER_FAULT, NOT_FINITE, TOO_FAST, SPINNING = 1, 2, 3, 4
+CONTROLLER_FAULT, NOT_FINITE, TOO_FAST, SPINNING, INVERTED = 1, 2, 3, 4, 5
 FAULTS = {
     CONTROLLER_FAULT: "controller output not finite",
     NOT_FINITE: "state not finite",
     TOO_FAST: f"state diverged: speed above {MAX_SPEED_M_S:.0f} m/s",
     SPINNING: f"state diverged: body rate above {MAX_BODY_RATE_RAD_S:.0f} rad/s",
+    INVERTED: "state diverged: tilted past 90 deg",
 }
 
 
@@ -77,6 +78,10 @@ def _divergence(s, c):  # noqa: ANN001, ANN202
     p, q, r = body_rates(s, c)
     if max(abs(p), abs(q), abs(r)) > MAX_BODY_RATE_RAD_S:
         return SPINNING
+    # thrust pointing below the horizon: no multicopter recovers from that in flight (the paper's
+    # hardest case, the start at the origin without limits, peaks at 83 deg and recovers)
+    if cos_tilt(s, c) < 0.0:
+        return INVERTED
     return 0
 
 

@@ -205,6 +205,14 @@ def euler_and_rates(s, c):  # noqa: ANN001, ANN201 - kernel
 
 
 @register_jitable
+def cos_tilt(s, c):  # noqa: ANN001, ANN201 - kernel
+    """Cosine of the angle between body z (the thrust) and world z: < 0 when upside down."""
+    if c[MODEL] == EULER:
+        return math.cos(s[ROLL]) * math.cos(s[PITCH])
+    return 1.0 - 2.0 * (s[QX] * s[QX] + s[QY] * s[QY])
+
+
+@register_jitable
 def body_rates(s, c):  # noqa: ANN001, ANN201 - kernel
     """ω (rigid body, FLU) or Θ̇ (the Euler model's own reading, EQUATIONS A6), rad/s."""
     if c[MODEL] == EULER:
