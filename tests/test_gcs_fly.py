@@ -367,3 +367,47 @@ def test_sigterm_in_flight_lands_like_ctrl_c(fcu_daemon, tmp_path):
             proc.kill()
     assert proc.returncode == 130 and "landed and disarmed" in stderr, stdout + stderr + fcu.diagnose()
     assert read_flight_csv(out)["phase"][-1] == "land", "the CSV is complete up to the landing"
+
+
+def test_sigkill_of_the_recorder_loses_at_most_the_last_second(fcu_daemon, tmp_path):
+    """The flush policy: flight.tlog every 0.5 s, flight.csv with the 1 Hz GCS heartbeat."""
+    import struct
+
+    fcu, port = _daemon_for_gcs(fcu_daemon)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs_tools", "fly", "--connect", f"udpin:127.0.0.1:{port}", "--out", str(out),
+         "--trajectory", "hover", "--duration", "60"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+    )
+    try:
+        for _ in range(3):  # three progress lines: a few seconds into the trajectory
+            line = proc.stdout.readline()
+            assert line.startswith("trajectory"), line + proc.stderr.read()
+        killed_at = time.time()
+        proc.kill()
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    raw = (out / "flight.tlog").read_bytes()
+    msgs = _tlog_messages(out / "flight.tlog")
+    assert msgs, "the tlog is parseable"
+    # records are an 8-byte big-endian µs wall timestamp, then the packet: find the newest one
+    newest = max(struct.unpack(">Q", raw[i:i + 8])[0] for i in _tlog_record_offsets(raw)) * 1e-6
+    assert killed_at - newest < 1.0, f"the tlog ends {killed_at - newest:.2f} s before the SIGKILL"
+    rows = read_flight_csv(out)
+    assert len(rows["t_s"]) > 0 and "trajectory" in set(rows["phase"])
+
+
+def _tlog_record_offsets(raw: bytes) -> list[int]:
+    """Offsets of the tlog records (timestamp, then a MAVLink 2 or 1 frame)."""
+    offsets, i = [], 0
+    while i + 9 < len(raw):
+        magic, length = raw[i + 8], raw[i + 9]
+        size = 12 + length + (13 if raw[i + 10] & 1 else 0) if magic == 0xFD else 8 + length
+        if magic not in (0xFD, 0xFE) or i + 8 + size > len(raw):
+            break
+        offsets.append(i)
+        i += 8 + size
+    return offsets
