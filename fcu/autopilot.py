@@ -152,10 +152,6 @@ class Autopilot:
         self.vehicle.offboard_setpoint(target, wall_t)
         return None
 
-    def gcs_seen(self, wall_t: float) -> None:
-        """A ground station's HEARTBEAT (kept for a GCS-loss failsafe; PX4 arms without one in SITL)."""
-        self.last_gcs_heartbeat = wall_t
-
     # ------------------------------------------------------------------ parameters
 
     def apply_param(self, param: Any, value: float | int) -> str:

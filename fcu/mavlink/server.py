@@ -203,8 +203,7 @@ class MavlinkServer:
         return target_system in (0, self.sysid) and target_component in (0, px4.COMPID)
 
     def _on_heartbeat(self, msg: Any, req: Request, sim_t: float, wall_t: float) -> None:
-        if msg.type == R.MAV_TYPE_GCS:
-            self.autopilot.gcs_seen(wall_t)
+        """Nothing to do: being heard (``_dispatch`` notes the peer) is what a client's heartbeat is for."""
 
     def _on_position_target(self, msg: Any, req: Request, sim_t: float, wall_t: float) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
