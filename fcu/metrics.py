@@ -70,7 +70,8 @@ def tracking_metrics(
 
 
 def json_safe(value: Any) -> Any:
-    """Replace non-finite floats by None, recursively, so ``json.dumps`` writes valid JSON."""
+    """Replace non-finite floats by None, recursively (numpy values via ``tolist``), so any JSON
+    writer produces standard JSON; used for metrics files and the zenoh samples alike."""
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float):
@@ -79,4 +80,5 @@ def json_safe(value: Any) -> Any:
         return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [json_safe(v) for v in value]
-    return value
+    tolist = getattr(value, "tolist", None)
+    return json_safe(tolist()) if tolist is not None else value

@@ -29,6 +29,7 @@ from typing import Any
 import zenoh
 
 from fcu.config import ZenohConfig
+from fcu.metrics import json_safe
 from fcu.telemetry_schema import (
     ALIVE_KEY,
     CONFIG_QUERY_SCHEMA,
@@ -93,18 +94,7 @@ def encode_json(doc: Any) -> str:
     try:
         return _ENCODER.encode(doc)
     except ValueError:  # a non-finite float somewhere: the rare path
-        return _ENCODER.encode(_finite_or_null(doc))
-
-
-def _finite_or_null(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite_or_null(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_or_null(v) for v in value]
-    tolist = getattr(value, "tolist", None)
-    return _finite_or_null(tolist()) if tolist is not None else value
+        return _ENCODER.encode(json_safe(doc))
 
 
 def rates_hz(cfg: ZenohConfig) -> dict[str, float]:
