@@ -459,3 +459,30 @@ def test_gcs_monitor_records_every_key_of_a_flying_fcu(fcu_daemon, tmp_path):
     assert all(not json.loads(r["payload"])["landed"] for r in by_key[f"fcu/{SYSID}/state"]), "flying throughout"
     events = [json.loads(r["payload"])["text"] for r in by_key[f"fcu/{SYSID}/events"]]
     assert any("ffboard" in text or "OFFBOARD" in text for text in events), events
+
+
+def test_a_zenoh_peer_that_disappears_does_not_disturb_the_loop(fcu_daemon, tmp_path):
+    """A subscriber to every key at 1 kHz is SIGKILLed mid-flight (its TCP session dies unannounced):
+    the FCU keeps its simulated clock in step with the wall clock, keeps hovering and keeps answering."""
+    rates = {key: 1000.0 for key in PERIODIC_KEYS}
+    fcu, endpoint = start_fcu(fcu_daemon, tmp_path, {"zenoh": {"rates_hz": rates}}, speed="1")
+    api = fcu.api
+    hover = take_off(api)
+    peer = subprocess.Popen([sys.executable, "-m", "gcs_tools", "monitor", "--connect", endpoint],
+                            cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        api.wait_sim(2.0, timeout=10.0)  # the peer subscribes and the keys flow at 1 kHz
+        peer.kill()
+        peer.wait(5.0)
+        killed_wall, killed_sim = time.monotonic(), api.sim_t
+        api.wait_sim(3.0, timeout=10.0)
+        elapsed_wall, elapsed_sim = time.monotonic() - killed_wall, api.sim_t - killed_sim
+    finally:
+        if peer.poll() is None:
+            peer.kill()
+            peer.wait(5.0)
+    assert elapsed_sim / elapsed_wall == pytest.approx(1.0, abs=0.05), "the simulated clock kept pace"
+    last = api.wait_for("LOCAL_POSITION_NED", timeout=2.0)
+    assert math.dist((last.x, last.y, last.z), (hover.x, hover.y, hover.z)) < 0.05, "still hovering"
+    result, latency = api.command(R.MAV_CMD_REQUEST_MESSAGE, R.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert result == R.MAV_RESULT_ACCEPTED and latency < 0.5
