@@ -14,40 +14,23 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
 
+from fcu.strict_config import (  # noqa: F401 - ConfigError, with_override, parse_host_port: part of this API too
+    ConfigError,
+    config_from_mapping,
+    non_negative,
+    parse_host_port,
+    positive,
+    with_override,
+)
 from fcu.telemetry_schema import PERIODIC_KEYS
 
 Vec3 = tuple[float, float, float]
-
-
-class ConfigError(ValueError):
-    """A configuration problem; ``str(err)`` is one line naming the key."""
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _positive(obj: Any, *names: str) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if value is not None and not value > 0:
-            raise ConfigError(f"{name}: must be > 0, got {value}")
-
-
-def _non_negative(obj: Any, *names: str) -> None:
-    for name in names:
-        if not getattr(obj, name) >= 0:
-            raise ConfigError(f"{name}: must be >= 0, got {getattr(obj, name)}")
 
 
 # --------------------------------------------------------------------------- sections
@@ -72,7 +55,7 @@ class VehicleConfig:
     rotor_thrust_max_N: float | None = 8.5
 
     def __post_init__(self) -> None:
-        _positive(self, "mass_kg", "thrust_coeff", "yaw_coeff", "arm_length_m", "gravity_m_s2")
+        positive(self, "mass_kg", "thrust_coeff", "yaw_coeff", "arm_length_m", "gravity_m_s2")
         if min(self.inertia_kg_m2) <= 0:
             raise ConfigError("inertia_kg_m2: every component must be > 0")
         lo, hi = self.rotor_thrust_min_N, self.rotor_thrust_max_N
@@ -93,7 +76,7 @@ class IftsmcLoopGains:
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha < 1.0:
             raise ConfigError("alpha: must be in (0, 1)")
-        _non_negative(self, "k1", "k2", "k3", "k4")
+        non_negative(self, "k1", "k2", "k3", "k4")
 
 
 @dataclass(frozen=True)
@@ -105,7 +88,7 @@ class SmcLoopGains:
     c3: float = 0.1
 
     def __post_init__(self) -> None:
-        _non_negative(self, "c1", "c2", "c3")
+        non_negative(self, "c1", "c2", "c3")
 
 
 @dataclass(frozen=True)
@@ -128,7 +111,7 @@ class CommandFilterConfig:
     damping: float = 1.0
 
     def __post_init__(self) -> None:
-        _positive(self, "natural_frequency_rad_s", "damping")
+        positive(self, "natural_frequency_rad_s", "damping")
 
 
 @dataclass(frozen=True)
@@ -143,7 +126,7 @@ class ControllerConfig:
     tilt_limit_deg: float | None = 35.0
 
     def __post_init__(self) -> None:
-        _positive(self, "thrust_guard_min_accel_m_s2")
+        positive(self, "thrust_guard_min_accel_m_s2")
         if self.tilt_limit_deg is not None and not 0.0 < self.tilt_limit_deg < 90.0:
             raise ConfigError("tilt_limit_deg: must be in (0, 90)")
 
@@ -163,7 +146,7 @@ class DisturbanceConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _non_negative(self, "position_scale_m_s2", "attitude_scale_rad_s2")
+        non_negative(self, "position_scale_m_s2", "attitude_scale_rad_s2")
         if self.terms < 1:
             raise ConfigError("terms: must be >= 1")
 
@@ -176,7 +159,7 @@ class DelayConfig:
     model: Literal["transport", "pade"] = "transport"
 
     def __post_init__(self) -> None:
-        _non_negative(self, "input_delay_s")
+        non_negative(self, "input_delay_s")
         if self.model == "pade" and self.input_delay_s == 0.0:
             raise ConfigError("input_delay_s: the pade model needs a delay > 0")
 
@@ -187,7 +170,7 @@ class RatesConfig:
     control_hz: float = 1000.0
 
     def __post_init__(self) -> None:
-        _positive(self, "plant_hz", "control_hz")
+        positive(self, "plant_hz", "control_hz")
         ratio = self.plant_hz / self.control_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ConfigError("control_hz: plant_hz must be an integer multiple of control_hz")
@@ -206,8 +189,8 @@ class TrajectoryConfig:
     yaw_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive(self, "radius_m", "angular_rate_rad_s")
-        _non_negative(self, "step_time_s")
+        positive(self, "radius_m", "angular_rate_rad_s")
+        non_negative(self, "step_time_s")
 
 
 @dataclass(frozen=True)
@@ -220,7 +203,7 @@ class ScenarioConfig:
     initial_state: Literal["ref", "origin"] = "ref"
 
     def __post_init__(self) -> None:
-        _positive(self, "duration_s")
+        positive(self, "duration_s")
 
 
 @dataclass(frozen=True)
@@ -261,10 +244,10 @@ class MavlinkConfig:
     def __post_init__(self) -> None:
         if self.transport_delay_s is not None and self.transport_delay_s < 0:
             raise ConfigError("transport_delay_s: must be >= 0")
-        _non_negative(self, "jitter_s")
+        non_negative(self, "jitter_s")
         if not 0.0 <= self.loss < 1.0:
             raise ConfigError("loss: must be in [0, 1)")
-        _positive(self, "peer_timeout_s")
+        positive(self, "peer_timeout_s")
         if self.max_peers < 1:
             raise ConfigError("max_peers: must be >= 1")
         if self.signing_key_hex is not None:
@@ -295,7 +278,7 @@ class LimitsConfig:
     fence_alt_max_m: float = 120.0
 
     def __post_init__(self) -> None:
-        _positive(self, *(f.name for f in dataclasses.fields(self)))
+        positive(self, *(f.name for f in dataclasses.fields(self)))
 
 
 @dataclass(frozen=True)
@@ -309,7 +292,7 @@ class FailsafeConfig:
     takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT
 
     def __post_init__(self) -> None:
-        _positive(self, *(f.name for f in dataclasses.fields(self)))
+        positive(self, *(f.name for f in dataclasses.fields(self)))
 
 
 @dataclass(frozen=True)
@@ -335,7 +318,7 @@ class ZenohConfig:
     rates_hz: dict[str, float] = field(default_factory=dict)  # per key, e.g. {"control/position": 1000}
 
     def __post_init__(self) -> None:
-        _positive(self, "default_rate_hz")
+        positive(self, "default_rate_hz")
         for key, rate in self.rates_hz.items():
             if key not in PERIODIC_KEYS:
                 raise ConfigError(f"rates_hz.{key}: unknown key (allowed: {', '.join(PERIODIC_KEYS)})")
@@ -359,7 +342,7 @@ class Config:
     speed_factor: float = 1.0
 
     def __post_init__(self) -> None:
-        _positive(self, "speed_factor")
+        positive(self, "speed_factor")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -390,91 +373,3 @@ def load_config(path: str | Path | None) -> Config:
     if data is None:
         data = {}
     return config_from_mapping(Config, data, "")
-
-
-def config_from_mapping(cls: type, data: Any, path: str) -> Any:
-    """Build dataclass ``cls`` from a mapping, naming the dotted ``path`` of any bad key."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path or 'top level'}: expected a mapping, got {_show(data)}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    for key in data:
-        if key not in names:
-            where = f"{path}.{key}" if path else str(key)
-            raise ConfigError(f"{where}: unknown key (allowed: {', '.join(sorted(names))})")
-    kwargs = {key: _convert(hints[key], value, f"{path}.{key}" if path else key) for key, value in data.items()}
-    try:
-        return cls(**kwargs)
-    except ConfigError as err:
-        raise ConfigError(f"{path}.{err}" if path else str(err)) from None
-
-
-def with_override(cfg: Any, dotted: str, value: Any, _parent: str = "") -> Any:
-    """Return ``cfg`` with the field at ``dotted`` (e.g. ``delay.input_delay_s``) replaced and validated."""
-    head, _, rest = dotted.partition(".")
-    here = f"{_parent}.{head}" if _parent else head
-    if not dataclasses.is_dataclass(cfg) or head not in {f.name for f in dataclasses.fields(cfg)}:
-        raise ConfigError(f"{here}: unknown key")
-    if rest:
-        value = with_override(getattr(cfg, head), rest, value, here)
-    else:
-        value = _convert(typing.get_type_hints(type(cfg))[head], value, here)
-    try:
-        return dataclasses.replace(cfg, **{head: value})
-    except ConfigError as err:
-        raise ConfigError(f"{_parent}.{err}" if _parent else str(err)) from None
-
-
-def parse_host_port(text: str) -> tuple[str, int]:
-    """'HOST:PORT' -> (host, port); ConfigError naming the text otherwise."""
-    host, sep, port = str(text).rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) <= 65535:
-        raise ConfigError(f"{text!r}: expected HOST:PORT with a port in 1..65535")
-    return host, int(port)
-
-
-def _convert(hint: Any, value: Any, path: str) -> Any:
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if dataclasses.is_dataclass(hint):
-        return config_from_mapping(hint, value, path)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        inner = [a for a in args if a is not type(None)]
-        return _convert(inner[0], value, path)
-    if origin is Literal:
-        if value not in args:
-            raise ConfigError(f"{path}: expected one of {', '.join(map(str, args))}, got {_show(value)}")
-        return value
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{path}: expected a list, got {_show(value)}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ConfigError(f"{path}: expected a list of {len(args)} values, got {len(value)}")
-        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
-    if origin is dict:
-        if not isinstance(value, dict):
-            raise ConfigError(f"{path}: expected a mapping, got {_show(value)}")
-        return {str(k): _convert(args[1], v, f"{path}.{k}") for k, v in value.items()}
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{path}: expected a number, got {_show(value)}")
-        if not math.isfinite(value):
-            raise ConfigError(f"{path}: must be finite, got {value}")
-        return float(value)
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{path}: expected an integer, got {_show(value)}")
-        return value
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{path}: expected true or false, got {_show(value)}")
-        return value
-    if hint is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{path}: expected a string, got {_show(value)}")
-        return value
-    raise TypeError(f"{path}: unsupported annotation {hint!r}")  # a bug in this module, not in the YAML
