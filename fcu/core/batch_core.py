@@ -19,7 +19,7 @@ from fcu.config import Config
 from fcu.core import compiling
 from fcu.core.control.cascade import PARAMS, REGISTERS, Cascade
 from fcu.core.control.predictor import LINE, PREDICTOR, Predictor, line_rows
-from fcu.core.disturbance import BLOCK, COLUMNS, Disturbance
+from fcu.core.disturbance import BLOCK, COLUMNS, DRAWS, Disturbance
 from fcu.core.input_delay import DELAY, InputDelay, make_input_delay, ring_rows
 from fcu.core.kernel import (
     COMMAND,
@@ -65,6 +65,7 @@ class BatchCore:
             raise ValueError(f"the vehicles of a batch share one plant rate, not {sorted(plant_hz)}")
         if compile:
             compiling.ensure_compiled(CORE)
+            compiling.ensure_compiled(DRAWS)
         self.dt = 1.0 / plant_hz.pop()
         rows = max(2, *(ring_rows(c.delay.model, c.delay.input_delay_s, self.dt) for c in configs))
         predictor_rows = max(1, *(line_rows(c, self.dt) for c in configs))
