@@ -10,6 +10,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 TUBE_RADIUS_M = 0.05
 SETTLE_S = 5.0
@@ -52,7 +53,7 @@ class TrackingMetrics:
         self.sq, self.late_sq, self.late_att_sq = np.zeros(n), np.zeros(n), np.zeros(n)
         self.late_axis_sq = np.zeros((n, 3))
         self.late_max = np.full(n, -np.inf)
-        self.max_tilt = np.full(n, -np.inf)
+        self.min_cos_tilt = np.full(n, np.inf)  # the greatest tilt is that of the least cosine
         self.variation = np.zeros((n, 4))
         self.last_u = np.zeros((n, 4))
         self.last_rel = np.zeros(n)
@@ -68,46 +69,11 @@ class TrackingMetrics:
             return
         if self.t0 is None:
             self.t0 = float(t[0])
-        rel = t - self.t0
         v = np.ones((k, self.n), dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
-        n_valid = v.sum(axis=0)
-        err = position - position_ref
-        err_norm = np.linalg.norm(err, axis=2)
-        e2 = err_norm**2
-        late = v & (rel >= SETTLE_S)[:, None]
-        self.sq += np.where(v, e2, 0.0).sum(axis=0)
-        self.late_sq += np.where(late, e2, 0.0).sum(axis=0)
-        self.late_axis_sq += np.where(late[:, :, None], err**2, 0.0).sum(axis=0)
-        self.late_max = np.maximum(self.late_max, np.where(late, err_norm, -np.inf).max(axis=0))
-        att_err = attitude - attitude_ref
-        att_err[:, :, 2] = (att_err[:, :, 2] + math.pi) % (2 * math.pi) - math.pi
-        self.late_att_sq += np.where(late, np.sum(att_err**2, axis=2), 0.0).sum(axis=0)
-        # into the tube: the sample after the last one outside, if any follows
-        outside = v & (err_norm > TUBE_RADIUS_M)
-        any_outside = outside.any(axis=0)
-        last_outside = k - 1 - np.argmax(outside[::-1], axis=0)
-        follows = any_outside & (last_outside + 1 < n_valid)
-        self.tube_rel = np.where(follows, rel[np.minimum(last_outside + 1, k - 1)], self.tube_rel)
-        inside_now = ~any_outside & self.outside_last & (n_valid > 0)
-        self.tube_rel = np.where(inside_now, rel[0], self.tube_rel)
-        self.outside_last = np.where(any_outside, ~follows, self.outside_last & ~inside_now)
-        self.outside_seen |= any_outside
-        # total variation of the inputs, across the block boundary too
-        u = np.asarray(inputs, dtype=float)
-        steps = np.abs(np.diff(u, axis=0))
-        self.variation += np.where((v[1:] & v[:-1])[:, :, None], steps, 0.0).sum(axis=0)
-        joins = v[0] & (self.count > 0)
-        self.variation += np.where(joins[:, None], np.abs(u[0] - self.last_u), 0.0)
-        ends = np.maximum(n_valid - 1, 0)
-        columns = np.arange(self.n)
-        flying = n_valid > 0
-        self.last_u = np.where(flying[:, None], u[ends, columns], self.last_u)
-        self.last_rel = np.where(flying, rel[ends], self.last_rel)
-        cos_tilt = np.clip(np.cos(attitude[:, :, 0]) * np.cos(attitude[:, :, 1]), -1.0, 1.0)
-        tilt = np.degrees(np.arccos(cos_tilt))
-        self.max_tilt = np.maximum(self.max_tilt, np.where(v, tilt, -np.inf).max(axis=0))
-        self.count += n_valid
-        self.late_count += late.sum(axis=0)
+        samples = tuple(np.asarray(a, dtype=float) for a in (position, position_ref, attitude, attitude_ref, inputs))
+        _accumulate(t - self.t0, samples, v, (self.count, self.late_count), (
+            self.sq, self.late_sq, self.late_att_sq, self.late_axis_sq, self.late_max, self.min_cos_tilt,
+            self.variation, self.last_u, self.last_rel, self.tube_rel), (self.outside_seen, self.outside_last))
 
     def result(self) -> list[dict[str, Any]]:
         """The figures of every flight, as :func:`tracking_metrics` returns them."""
@@ -131,9 +97,90 @@ class TrackingMetrics:
                 "time_into_0p05m_tube_s": tube,
                 "thrust_total_variation_N_per_s": float(variation[0]),
                 "torque_total_variation_Nm_per_s": [float(x) for x in variation[1:]],
-                "max_tilt_deg": float(self.max_tilt[i]) if count else 0.0,
+                "max_tilt_deg": math.degrees(math.acos(self.min_cos_tilt[i])) if count else 0.0,
             })
         return out
+
+
+@njit(cache=True)
+def _nan_max(a: float, b: float) -> float:
+    """np.maximum: NaN if either is."""
+    return a if a != a or a > b else b
+
+
+@njit(cache=True)
+def _accumulate(rel: np.ndarray, samples: tuple, valid: np.ndarray, counts: tuple, sums: tuple, flags: tuple) -> None:
+    """One block into the sums of :class:`TrackingMetrics` (its attributes, in place), in one compiled
+    pass over the samples: a block of a 128-vehicle sweep is 10^5 samples, which whole-array numpy
+    took through some fifty temporaries.  The block's own sums are formed first and then added, in
+    sample order, as numpy's reductions over the block did."""
+    position, position_ref, attitude, attitude_ref, inputs = samples
+    count, late_count = counts
+    sq, late_sq, late_att_sq, late_axis_sq, late_max, min_cos_tilt, variation, last_u, last_rel, tube_rel = sums
+    outside_seen, outside_last = flags
+    steps, n = valid.shape
+    shared_ref = position_ref.shape[1] == 1
+    block_sq, block_late_sq, block_att_sq = np.zeros(n), np.zeros(n), np.zeros(n)
+    block_axis_sq, block_variation = np.zeros((n, 3)), np.zeros((n, 4))
+    n_valid, n_late = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    last_outside = np.full(n, -1)
+    for k in range(steps):
+        late = rel[k] >= SETTLE_S
+        for i in range(n):
+            if not valid[k, i]:
+                continue
+            r = 0 if shared_ref else i
+            ex, ey, ez = (position[k, i, 0] - position_ref[k, r, 0], position[k, i, 1] - position_ref[k, r, 1],
+                          position[k, i, 2] - position_ref[k, r, 2])
+            norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+            e2 = norm * norm
+            block_sq[i] += e2
+            if late:
+                block_late_sq[i] += e2
+                block_axis_sq[i, 0] += ex * ex
+                block_axis_sq[i, 1] += ey * ey
+                block_axis_sq[i, 2] += ez * ez
+                late_max[i] = _nan_max(late_max[i], norm)
+                ax = attitude[k, i, 0] - attitude_ref[k, i, 0]
+                ay = attitude[k, i, 1] - attitude_ref[k, i, 1]
+                az = (attitude[k, i, 2] - attitude_ref[k, i, 2] + math.pi) % (2 * math.pi) - math.pi
+                block_att_sq[i] += ax * ax + ay * ay + az * az
+                n_late[i] += 1
+            if norm > TUBE_RADIUS_M:
+                last_outside[i] = k
+            if k > 0 and valid[k - 1, i]:
+                for j in range(4):
+                    block_variation[i, j] += abs(inputs[k, i, j] - inputs[k - 1, i, j])
+            c = min(max(math.cos(attitude[k, i, 0]) * math.cos(attitude[k, i, 1]), -1.0), 1.0)
+            min_cos_tilt[i] = -_nan_max(-min_cos_tilt[i], -c)
+            n_valid[i] += 1
+    for i in range(n):
+        sq[i] += block_sq[i]
+        late_sq[i] += block_late_sq[i]
+        late_att_sq[i] += block_att_sq[i]
+        for j in range(3):
+            late_axis_sq[i, j] += block_axis_sq[i, j]
+        for j in range(4):
+            variation[i, j] += block_variation[i, j]
+        if valid[0, i] and count[i] > 0:  # across the block boundary
+            for j in range(4):
+                variation[i, j] += abs(inputs[0, i, j] - last_u[i, j])
+        # into the tube: the sample after the last one outside, if any follows
+        outside = last_outside[i] >= 0
+        follows = outside and last_outside[i] + 1 < n_valid[i]
+        if follows:
+            tube_rel[i] = rel[last_outside[i] + 1]
+        inside_now = not outside and outside_last[i] and n_valid[i] > 0
+        if inside_now:
+            tube_rel[i] = rel[0]
+        outside_last[i] = not follows if outside else outside_last[i] and not inside_now
+        outside_seen[i] = outside_seen[i] or outside
+        if n_valid[i] > 0:
+            for j in range(4):
+                last_u[i, j] = inputs[n_valid[i] - 1, i, j]
+            last_rel[i] = rel[n_valid[i] - 1]
+        count[i] += n_valid[i]
+        late_count[i] += n_late[i]
 
 
 def json_safe(value: Any) -> Any:
