@@ -12,6 +12,7 @@ filter state, so the filter turns the short way round.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -39,6 +40,15 @@ def command_filter_update(reg, coef, roll_ref, pitch_ref, yaw_ref):  # noqa: ANN
         reg[YDD, i] = coef[WN2] * (ri - reg[Y, i]) - coef[TWO_ZETA_WN] * reg[YD, i]
 
 
+@functools.cache
+def _coefficients(wn: float, zeta: float, dt: float) -> tuple[float, ...]:
+    """The coefficient vector for ω_n, ζ and the step: one ``expm`` per distinct filter, however
+    many vehicles of a sweep share it."""
+    a = np.array([[0.0, 1.0, 0.0], [-wn * wn, -2.0 * zeta * wn, wn * wn], [0.0, 0.0, 0.0]])
+    phi = expm(a * dt)
+    return (phi[0, 0], phi[0, 1], phi[0, 2], phi[1, 0], phi[1, 1], phi[1, 2], wn * wn, 2.0 * zeta * wn)
+
+
 class CommandFilter:
     """Three independent second-order filters (roll, pitch, yaw), rad.
 
@@ -48,11 +58,7 @@ class CommandFilter:
     def __init__(self, cfg: CommandFilterConfig, dt: float, registers: np.ndarray | None = None) -> None:
         self.cfg = cfg
         self.dt = dt
-        wn, zeta = cfg.natural_frequency_rad_s, cfg.damping
-        a = np.array([[0.0, 1.0, 0.0], [-wn * wn, -2.0 * zeta * wn, wn * wn], [0.0, 0.0, 0.0]])
-        phi = expm(a * dt)
-        self.coefficients = np.array([phi[0, 0], phi[0, 1], phi[0, 2], phi[1, 0], phi[1, 1], phi[1, 2],
-                                      wn * wn, 2.0 * zeta * wn])
+        self.coefficients = np.array(_coefficients(cfg.natural_frequency_rad_s, cfg.damping, dt))
         self.registers = np.zeros((3, 3)) if registers is None else registers
         self.reset((0.0, 0.0, 0.0))
 
