@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import gc
 import logging
+import math
 import signal
 import sys
 import time
@@ -180,8 +181,10 @@ class Daemon:
     def run(self) -> None:
         fleet, vehicles, sockets = self.fleet, self.vehicles, self.sockets
         n, dt = fleet.n, fleet.dt
-        # when each vehicle's edges next have something to do: their streams start staggered
+        # when each vehicle's edges next have something to do (their streams start staggered), and the earliest
+        # of those: on a step before it, with nothing noted, no vehicle is visited and no array is looked at
         wake = np.array([v.server.next_due() for v in vehicles])
+        earliest = float(wake.min())
         bridged = [v for v in vehicles if v.bridge is not None]
         per_turn = -(-len(bridged) // QUERY_TURNS)
         turn = 0
@@ -203,20 +206,23 @@ class Daemon:
                 if due:
                     # What arrived since the last step is read now, once: received during the wait it would
                     # bear the same simulated time, and every datagram of a flood would wake the loop.
-                    self._read(sockets.ready(), wake)
+                    earliest = min(earliest, self._read(sockets.ready(), wake))
                 for k in range(due):
                     start = time.perf_counter()
                     fleet.step(wall)
-                    unix = time.time()
-                    visits = np.flatnonzero(wake <= fleet.t + _EPS_S).tolist()
-                    noted = fleet.take_noted()
-                    if noted:
-                        visits = sorted(set(visits).union(noted))
-                    for i in visits:
-                        wake[i] = vehicles[i].visit(wall, unix, timing)
+                    t = fleet.t + _EPS_S
+                    if t >= earliest or fleet.noted:
+                        visits = np.flatnonzero(wake <= t).tolist() if t >= earliest else []
+                        noted = fleet.take_noted()
+                        if noted:
+                            visits = sorted(set(visits).union(noted))
+                        unix = time.time()
+                        for i in visits:
+                            wake[i] = vehicles[i].visit(wall, unix, timing)
+                        earliest = float(wake.min())
                     pacer.record(wall, time.perf_counter() - start)
                     if k % IO_EVERY_STEPS == IO_EVERY_STEPS - 1 and k < due - 1:
-                        self._read(sockets.ready(), wake)
+                        earliest = min(earliest, self._read(sockets.ready(), wake))
                     wall = time.monotonic()
                 if bridged:
                     for _ in range(per_turn):
@@ -231,15 +237,22 @@ class Daemon:
         finally:
             self.close()
 
-    def _read(self, ready: set[int], wake: np.ndarray) -> None:
-        """Read the sockets of the vehicles in ``ready`` into their links' delay lines."""
+    def _read(self, ready: set[int], wake: np.ndarray) -> float:
+        """Read the sockets of the vehicles in ``ready`` into their links' delay lines; the earliest time at
+        which one of them now has a datagram to handle (inf: none)."""
+        if not ready:
+            return math.inf
         sim_t, wall = self.fleet.t, time.monotonic()
+        earliest = math.inf
         for i in ready:
             server = self.vehicles[i].server
-            server.receive(sim_t, wall)
+            release = server.receive(sim_t, wall)
             if self.sockets.dynamic[i]:
                 self.sockets.update(i)
-            wake[i] = min(wake[i], server.next_due())
+            if release < wake[i]:
+                wake[i] = release
+            earliest = min(earliest, release)
+        return earliest
 
     def _log_status(self, pacer: Pacer) -> None:
         s = pacer.stats()

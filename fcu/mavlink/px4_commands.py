@@ -30,7 +30,9 @@ def position_target(ap: Autopilot, msg: Any) -> OffboardTarget | None:
     mode does not fly.  Raises ValueError with the reason for one it cannot read."""
     if msg.get_type() != "SET_POSITION_TARGET_LOCAL_NED":
         return None
-    return decode_position_target(msg, current_yaw_nwu=ap.snapshot.state.attitude[2])
+    # Only a body frame turns by the heading: the state is decoded for nothing else (a setpoint flood's cost).
+    yaw = ap.snapshot.state.attitude[2] if msg.coordinate_frame == R.MAV_FRAME_BODY_NED else 0.0
+    return decode_position_target(msg, current_yaw_nwu=yaw)
 
 
 def set_mode_message(ap: Autopilot, base_mode: int, custom: int, wall_t: float) -> tuple[int, str]:

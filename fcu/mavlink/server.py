@@ -123,10 +123,14 @@ class MavlinkServer:
         """The sockets to wait on now (a TCP link gains and loses clients)."""
         return [fd for e in self.endpoints for fd in e.link.filenos()]
 
-    def receive(self, sim_t: float, wall_t: float) -> None:
-        """Drain the sockets into the links' delay lines."""
+    def receive(self, sim_t: float, wall_t: float) -> float:
+        """Drain the sockets into the links' delay lines; when the earliest datagram queued either way is
+        due (inf: none), which is all that reading changes of :meth:`next_due`."""
+        earliest = math.inf
         for e in self.endpoints:
             e.link.receive(sim_t, wall_t)
+            earliest = min(earliest, e.link.next_release())
+        return earliest
 
     def process(self, sim_t: float, wall_t: float) -> None:
         """Handle every message whose transport delay has elapsed."""
