@@ -6,6 +6,8 @@ core's step kernel (:mod:`fcu.core.flight_core`), as it does every such function
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba.extending import register_jitable
 
@@ -17,12 +19,19 @@ LAW_ROWS = 7
 
 
 @register_jitable
+def _power(x: float, alpha: float) -> float:
+    """x^α for x > 0; for the paper's α = 0.5 the square root, which is x^0.5 correctly rounded (libm's
+    pow is within an ulp of it, differing in about one case in a thousand) at a fifth of pow's cost."""
+    return math.sqrt(x) if alpha == 0.5 else x**alpha
+
+
+@register_jitable
 def sig(x: float, alpha: float) -> float:
     """sig^α(x) = |x|^α sign(x)."""
     if x > 0.0:
-        return x**alpha
+        return _power(x, alpha)
     if x < 0.0:
-        return -((-x) ** alpha)
+        return -_power(-x, alpha)
     return 0.0
 
 
