@@ -35,7 +35,21 @@ from fcu.core.disturbance import BLOCK, COLUMNS
 from fcu.core.input_delay import delay_push
 from fcu.core.layout import Layout
 from fcu.core.mixer import allocate
-from fcu.core.plant import DPX, VX, VY, VZ, X, Y, Z, body_rates, cos_tilt, euler_and_rates, is_finite, plant_step
+from fcu.core.plant import (
+    DPX,
+    VX,
+    VY,
+    VZ,
+    X,
+    Y,
+    Z,
+    body_rates,
+    cos_tilt,
+    euler_and_rates,
+    euler_angles,
+    is_finite,
+    plant_step,
+)
 
 # Beyond these the state is called diverged (a controller/delay mismatch, not flight).
 MAX_SPEED_M_S = 100.0
@@ -190,7 +204,7 @@ def _record(v, trace):  # noqa: ANN001, ANN202
     """One step's row of :data:`TRACE` for every vehicle."""
     for i in range(v.state.shape[0]):
         s, c, out, rec = v.state[i], v.constants[i], v.outputs[i], trace[i]
-        roll, pitch, psi, _, _, _ = euler_and_rates(s, c)
+        roll, pitch, psi = euler_angles(s, c)
         rec[0], rec[1], rec[2], rec[3], rec[4], rec[5] = s[X], s[Y], s[Z], roll, pitch, psi
         for k in range(3):
             rec[6 + k] = v.registers[i, ATTITUDE_REF, k]

@@ -221,11 +221,19 @@ def plant_step(s, c, h, thrust, tx, ty, tz):  # noqa: ANN001, ANN201 - kernel
 
 
 @register_jitable
+def euler_angles(s, c):  # noqa: ANN001, ANN201 - kernel
+    """(φ, θ, ψ), ZYX: what a trace records, without the rates' trigonometry."""
+    if c[MODEL] == EULER:
+        return s[ROLL], s[PITCH], s[YAW]
+    return _quaternion_to_euler(s[QW], s[QX], s[QY], s[QZ])
+
+
+@register_jitable
 def euler_and_rates(s, c):  # noqa: ANN001, ANN201 - kernel
     """(φ, θ, ψ, φ̇, θ̇, ψ̇): the attitude the paper's controller feeds back."""
+    roll, pitch, yaw = euler_angles(s, c)
     if c[MODEL] == EULER:
-        return s[ROLL], s[PITCH], s[YAW], s[DROLL], s[DPITCH], s[DYAW]
-    roll, pitch, yaw = _quaternion_to_euler(s[QW], s[QX], s[QY], s[QZ])
+        return roll, pitch, yaw, s[DROLL], s[DPITCH], s[DYAW]
     droll, dpitch, dyaw = _body_rates_to_euler_rates(roll, pitch, s[WX], s[WY], s[WZ])
     return roll, pitch, yaw, droll, dpitch, dyaw
 
