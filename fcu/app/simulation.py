@@ -8,6 +8,7 @@ configurations as batches of vehicles on the same kernel, with the same figures.
 from __future__ import annotations
 
 import enum
+import functools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fcu.analysis.metrics import TrackingMetrics
-from fcu.config import Config
+from fcu.config import Config, TrajectoryConfig
 from fcu.core.batch_core import BatchCore
 from fcu.core.kernel import SATURATION_STEPS, TRACE
 from fcu.core.trajectory import make_trajectory
@@ -91,11 +92,10 @@ def _fly(configs: Sequence[Config], seeds: Sequence[int | None], *, keep_history
     steps = round(scenario.duration_s / dt)
     wall0 = time.perf_counter()
     # step k tracks the sample at its start, k·dt; the history compares p after it with the next sample
-    samples = np.array([trajectory.sample(k * dt) for k in range(steps + 1)], dtype=float)
+    samples = _samples(scenario.trajectory, dt, steps, 0.0)
     # a predicting controller tracks the reference of k·dt + τ (the trajectory is known beforehand)
     leads = np.array([cfg.delay.input_delay_s if cfg.controller.predictor else 0.0 for cfg in configs])
-    tracked = {lead: samples if lead == 0.0 else np.array([trajectory.sample(k * dt + lead) for k in range(steps)])
-               for lead in np.unique(leads).tolist()}
+    tracked = {lead: _samples(scenario.trajectory, dt, steps, lead) for lead in np.unique(leads).tolist()}
     figures = TrackingMetrics(n)
     ended = np.zeros(n, dtype=bool)
     flown = np.full(n, steps)
@@ -154,6 +154,16 @@ def _fly(configs: Sequence[Config], seeds: Sequence[int | None], *, keep_history
         history = _history(np.concatenate(traces)[:flown[i], i], samples, dt) if keep_history else None
         results.append(SimResult(status, reasons[i], history, metrics))
     return results
+
+
+@functools.lru_cache(maxsize=8)
+def _samples(trajectory: TrajectoryConfig, dt: float, steps: int, lead: float) -> np.ndarray:
+    """The reference at k·dt + lead for k = 0..steps (read-only).  Every batch of a scenario flies the
+    same, so a sweep's worker samples it once instead of once per chunk (20,001 Python calls for 20 s)."""
+    sampler = make_trajectory(trajectory)
+    samples = np.array([sampler.sample(k * dt + lead) for k in range(steps + 1)], dtype=float)
+    samples.flags.writeable = False
+    return samples
 
 
 def _history(trace: np.ndarray, samples: np.ndarray, dt: float) -> History:
