@@ -73,6 +73,10 @@ def one_core(duration: float) -> dict:
     for label, function, where in PARTS:
         parts[label] = sum(entry[2] if not where else entry[3] for (file, _, fn), entry in stats.items()
                            if fn == function and file.endswith(where))
+    # the set-up draws each vehicle's first block: counted with the draws, not twice
+    parts["vehicle set-up"] -= sum(caller[3] for (file, _, fn), entry in stats.items()
+                                   if fn == "refill" and file.endswith("disturbance.py")
+                                   for (_, _, by), caller in entry[4].items() if by == "__init__")
     parts["the rest"] = wall - sum(parts.values())
     assert len(rows) == len(points) and point_config(base, grid.keys, points[0]).scenario.duration_s == duration
     return {"vehicles": len(points), "vehicle_steps": steps, "seconds": wall,
