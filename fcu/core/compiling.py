@@ -71,6 +71,11 @@ class KernelSet:
     def ready(self) -> bool:
         return self.kernels is not self.interpreted
 
+    @property
+    def native(self) -> bool:
+        """Ready as machine code (under NUMBA_DISABLE_JIT the "compiled" kernels are the Python ones)."""
+        return self.ready and isinstance(self.compiled[0], Dispatcher)
+
     def cached(self) -> bool:
         """numba's on-disk cache holds every kernel of the set for these sources."""
         if not isinstance(self.compiled[0], Dispatcher):

@@ -192,7 +192,8 @@ class Disturbance:
             self.block[:, :3] = cfg.bias_m_s2
             return
         offset = 0.5 * cfg.terms if cfg.model == "zero_mean_uniform" else 0.0
-        if cfg.model != "gaussian" and cfg.terms <= _PAIRWISE_BLOCK and DRAWS.ready:
+        # interpreted, the kernel's draws would cost a microsecond each: numpy's are the same numbers
+        if cfg.model != "gaussian" and cfg.terms <= _PAIRWISE_BLOCK and DRAWS.native:
             self._uniform_sums(offset)
             return
         shape = (BLOCK, 6, cfg.terms)
