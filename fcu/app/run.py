@@ -30,8 +30,10 @@ from fcu.autopilot.fleet_kernel import FLEET
 from fcu.config import Config, ConfigError, load_config, with_override
 from fcu.core.compiling import compile_kernel, kernel_cached
 from fcu.mavlink import ardupilot, px4
+from fcu.mavlink.fleet_telemetry import TELEMETRY, FleetTelemetry
 from fcu.mavlink.link import LinkError
-from fcu.mavlink.server import MavlinkServer
+from fcu.mavlink.server import STREAM_COLUMNS, MavlinkServer
+from fcu.mavlink.streams import StreamTable
 
 log = logging.getLogger("fcu.run")
 PROG = "fcu run"
@@ -43,6 +45,7 @@ STAGGER_STEPS = 20
 QUERY_TURNS = 50  # a fleet's zenoh queries are answered for 1/50 of its vehicles per loop turn
 TIMING_EVERY_STEPS = 100  # a fleet's timing keys share one window of the pacer, renewed this often
 _EPS_S = 1e-9
+_NONE_DUE: dict[int, list[str]] = {}  # a visit in a step in which none of the vehicle's streams needs its builders
 
 
 def build_parser() -> OneLineParser:
@@ -137,20 +140,30 @@ class Daemon:
         configs = vehicle_configs(cfg)
         self.fleet = Fleet(configs, [personality.sysid_for_instance(instance + i) for i in range(len(configs))],
                            rules=personality.RULES)
+        links: list[list[Any]] = []
         servers: list[MavlinkServer] = []
         try:
+            for i, vcfg in enumerate(configs):
+                links.append(open_links(vcfg, instance + i, self.fleet.dt))
+            # every link's stream schedule is a row of one table, which one compiled call per step reads
+            table = StreamTable(sum(len(each) for each in links), STREAM_COLUMNS)
+            first_rows = np.cumsum([0] + [len(each) for each in links]).tolist()
             for i, (vcfg, ap) in enumerate(zip(configs, self.fleet.autopilots)):
-                servers.append(MavlinkServer(vcfg, ap, instance=instance + i, personality=personality,
-                                             links=open_links(vcfg, instance + i, self.fleet.dt), unix_t=time.time(),
-                                             streams_start_s=_stagger(i, self.fleet.dt)))
+                servers.append(MavlinkServer(vcfg, ap, instance=instance + i, personality=personality, links=links[i],
+                                             unix_t=time.time(), streams_start_s=_stagger(i, self.fleet.dt),
+                                             table=table, first_row=first_rows[i]))
         except LinkError:
+            for each in links[len(servers):]:
+                for link, _ in each:
+                    link.close()
             for server in servers:
                 server.close()
             raise
         log_links(servers, link_delay(cfg))
+        self.telemetry = FleetTelemetry(table, servers, self.fleet, configs)
         self.vehicles = [VehicleEdges(ap, server) for ap, server in zip(self.fleet.autopilots, servers)]
-        for v in self.vehicles:
-            v.autopilot.on_config_change = _follow_config(v.server)
+        for i, v in enumerate(self.vehicles):
+            v.autopilot.on_config_change = _follow_config(v.server, self.telemetry, i)
         self.sockets = Sockets(servers)
         self.session: Any = None
         self.outbox: Any = None
@@ -181,10 +194,12 @@ class Daemon:
     def run(self) -> None:
         fleet, vehicles, sockets = self.fleet, self.vehicles, self.sockets
         n, dt = fleet.n, fleet.dt
-        # when each vehicle's edges next have something to do (their streams start staggered), and the earliest
-        # of those: on a step before it, with nothing noted, no vehicle is visited and no array is looked at
-        wake = np.array([v.server.next_due() for v in vehicles])
+        # when each vehicle's edges next have something to do besides the streams (the fleet's telemetry
+        # schedules those), and the earliest of those: on a step before it, with nothing noted and no stream
+        # that needs the builders, no vehicle is visited and no array is looked at
+        wake = np.array([v.server.next_due(streams=False) for v in vehicles])
         earliest = float(wake.min())
+        telemetry = self.telemetry
         bridged = [v for v in vehicles if v.bridge is not None]
         per_turn = -(-len(bridged) // QUERY_TURNS)
         turn = 0
@@ -211,15 +226,18 @@ class Daemon:
                     start = time.perf_counter()
                     fleet.step(wall)
                     t = fleet.t + _EPS_S
-                    if t >= earliest or fleet.noted:
-                        visits = np.flatnonzero(wake <= t).tolist() if t >= earliest else []
+                    unix = time.time()
+                    streams = telemetry.step(wall, unix, wake)
+                    if t >= earliest or fleet.noted or streams:
+                        visits = np.flatnonzero(wake <= t).tolist() if t >= earliest or streams else []
                         noted = fleet.take_noted()
                         if noted:
                             visits = sorted(set(visits).union(noted))
-                        unix = time.time()
                         for i in visits:
-                            wake[i] = vehicles[i].visit(wall, unix, timing)
+                            wake[i] = vehicles[i].visit(wall, unix, timing, streams.get(i, _NONE_DUE))
+                            telemetry.visited(i)
                         earliest = float(wake.min())
+                    telemetry.flush()
                     pacer.record(wall, time.perf_counter() - start)
                     if k % IO_EVERY_STEPS == IO_EVERY_STEPS - 1 and k < due - 1:
                         earliest = min(earliest, self._read(sockets.ready(), wake))
@@ -304,9 +322,11 @@ def _stagger(i: int, dt: float) -> float:
     return (i % STAGGER_STEPS) * dt
 
 
-def _follow_config(server: MavlinkServer) -> Any:
-    """A vehicle's on_config_change: its links follow the delay, jitter and loss parameters."""
+def _follow_config(server: MavlinkServer, telemetry: FleetTelemetry, i: int) -> Any:
+    """Vehicle i's on_config_change: its links follow the delay, jitter and loss parameters, its streams
+    the vehicle."""
     def changed(cfg: Config) -> None:
+        telemetry.configured(i, cfg)
         m = cfg.mavlink
         for endpoint in server.endpoints:
             endpoint.link.set_delay(link_delay(cfg), m.jitter_s, m.loss)
@@ -321,8 +341,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     # nothing competes with the loop for the GIL once it runs.  Only the first run after an install
     # compiles the fleet's kernel (its only one; tens of seconds of CPU): in the background, while the
     # same kernel runs interpreted, so that the first HEARTBEAT still goes out at once.
-    cached = kernel_cached(FLEET)
-    compile_kernel(FLEET, wait=False)
+    cached = kernel_cached(FLEET, TELEMETRY)
+    compile_kernel(FLEET, TELEMETRY, wait=False)
     try:
         cfg = resolve_config(args)
         daemon = Daemon(cfg, args.instance, status_interval=args.status_interval)
@@ -335,7 +355,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, request_stop)
     signal.signal(signal.SIGINT, request_stop)
     if cached:
-        compile_kernel(FLEET)
+        compile_kernel(FLEET, TELEMETRY)
     daemon.run()
     log.info("stopped at t = %.3f s", daemon.fleet.t)
     return 0

@@ -108,19 +108,21 @@ class VehicleEdges:
         self.server = server
         self.bridge = bridge
 
-    def visit(self, wall_t: float, unix_t: float, timing: Any) -> float:
-        """After a step: what the vehicle said, the streams due, the messages whose transport delay has
-        elapsed, the datagrams due out; the simulated time at which there is something to do again."""
+    def visit(self, wall_t: float, unix_t: float, timing: Any, streams: dict[int, list[str]]) -> float:
+        """After a step: what the vehicle said, the ``streams`` due that its builders make (by endpoint;
+        the fleet's compiled telemetry has queued the others), the messages whose transport delay has
+        elapsed, the datagrams due out; the simulated time at which there is something to do again
+        besides the streams."""
         server, bridge = self.server, self.bridge
         snapshot = self.autopilot.snapshot
         sim_t = snapshot.t
         server.say(snapshot.events, sim_t, wall_t)
-        server.publish(snapshot, wall_t, unix_t)
+        server.publish(snapshot, wall_t, unix_t, streams)
         if bridge is not None:
             bridge.publish(snapshot, timing, wall_t)
         server.process(sim_t, wall_t)
         server.flush(sim_t)
-        due = server.next_due()
+        due = server.next_due(streams=False)
         return due if bridge is None else min(due, bridge.next_due())
 
 

@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 from fcu.autopilot.battery import BatteryState
 from fcu.autopilot.mode_types import Event, Mode
+from fcu.config import VehicleConfig
 from fcu.core.control.cascade import ATTITUDE, ATTITUDE_REF, FILTER, GUARDS, MISC, POSITION, THRUST, TORQUE, TORQUE_EQ
 from fcu.core.control.sliding import E_DOT, INTEGRAL, LAW_ROWS, U_EQ, E, S, U
 from fcu.core.flight_core import FlightCore
@@ -171,6 +172,11 @@ class StepSnapshot(tuple):
                 f"events={self.events!r})")
 
 
+def rotor_thrust_scale(vehicle: VehicleConfig) -> float:
+    """A rotor's maximum thrust (N); with unlimited rotors twice its hover thrust, as a scale for PWM."""
+    return vehicle.rotor_thrust_max_N or 2.0 * vehicle.mass_kg * vehicle.gravity_m_s2 / 4.0
+
+
 class SnapshotBuilder:
     """Reads a :class:`FlightCore`: the only code that does, for the autopilot.
     :meth:`bind` again when the core is replaced or reconfigured."""
@@ -183,7 +189,7 @@ class SnapshotBuilder:
         vehicle = core.cfg.vehicle
         self.controller_kind = core.cascade.kind
         self.has_integral = core.cascade.position.has_integral
-        self.rotor_thrust_max_N = vehicle.rotor_thrust_max_N or 2.0 * vehicle.mass_kg * vehicle.gravity_m_s2 / 4.0
+        self.rotor_thrust_max_N = rotor_thrust_scale(vehicle)
 
     def position_and_landed(self) -> tuple[Vec3, bool]:
         """Where the vehicle is now (m, NWU) and whether it rests on the ground."""

@@ -49,14 +49,34 @@ class _NullFile:
         pass
 
 
+class _SharedSequence(mavlink2.MAVLink):
+    """pymavlink's MAVLink object with its sequence number kept in ``seqs[row]``: a fleet's streams are
+    packed by compiled code (:mod:`fcu.mavlink.fleet_telemetry`), which numbers the link's frames in
+    the same counter as its replies, so that a link has one sequence."""
+
+    def __init__(self, seqs: Any, row: int, sysid: int, compid: int) -> None:
+        self._seqs, self._row = seqs, row
+        super().__init__(_NullFile(), srcSystem=sysid, srcComponent=compid)
+
+    @property
+    def seq(self) -> int:
+        return int(self._seqs[self._row])
+
+    @seq.setter
+    def seq(self, value: int) -> None:
+        self._seqs[self._row] = value
+
+
 class Encoder:
-    """Packs messages as MAVLink 2 frames from (sysid, compid); one per link, so each link has its own sequence.
+    """Packs messages as MAVLink 2 frames from (sysid, compid); one per link, so each link has its own sequence
+    (in ``seqs[row]`` where given: an array shared with compiled packing).
 
     Build messages with the dialect's builders (``enc.mav.attitude_encode(...)``) or its message classes.
     """
 
-    def __init__(self, sysid: int, compid: int = 1) -> None:
-        self.mav = mavlink2.MAVLink(_NullFile(), srcSystem=sysid, srcComponent=compid)
+    def __init__(self, sysid: int, compid: int = 1, seqs: Any = None, row: int = 0) -> None:
+        self.mav = (mavlink2.MAVLink(_NullFile(), srcSystem=sysid, srcComponent=compid) if seqs is None
+                    else _SharedSequence(seqs, row, sysid, compid))
         self._statustext_id = 0
 
     @property

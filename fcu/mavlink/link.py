@@ -140,7 +140,15 @@ class DelayedLink(abc.ABC):
     def next_release(self) -> float:
         """Simulated time at which the link next has something to move: a datagram due out of either
         delay line (inf: nothing queued)."""
-        return min(self._in.next_release(), self._out.next_release())
+        return min(self.next_in(), self.next_out())
+
+    def next_in(self) -> float:
+        """When a received datagram's transport delay next elapses (inf: none is queued)."""
+        return self._in.next_release()
+
+    def next_out(self) -> float:
+        """When the link next has something to send (inf: nothing queued)."""
+        return self._out.next_release()
 
     @abc.abstractmethod
     def destinations(self, wall_now: float) -> list[Address]:

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from types import ModuleType
 from typing import NamedTuple
 
+from numba.extending import register_jitable
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fcu.autopilot.mode_types import Mode
@@ -53,6 +54,7 @@ Builder = Callable[[Encoder, StepSnapshot, Surroundings], bytes]
 
 # ------------------------------------------------------------------------- helpers
 
+@register_jitable  # also compiled into fcu.mavlink.fleet_messages
 def _int(value: float, lo: int, hi: int, unknown: int) -> int:
     """``value`` rounded and clamped into [lo, hi]; ``unknown`` for NaN."""
     if value != value:
@@ -72,6 +74,7 @@ def _usec(s: StepSnapshot) -> int:
     return _int(s.t * 1e6, 0, 1 << 62, 0)
 
 
+@register_jitable  # also compiled into fcu.mavlink.fleet_messages
 def _cdeg_heading(north: float, east: float) -> int:
     """Heading (direction of (north, east)) in centidegrees 0..35999."""
     return _int(math.degrees(math.atan2(east, north)) % 360.0 * 100.0, 0, 35999, _UINT16_MAX)
@@ -82,6 +85,7 @@ def _latlon_e7(north: float, west: float, h: Surroundings) -> tuple[int, int]:
     return _int(lat * 1e7, -900000000, 900000000, 0), _int(lon * 1e7, -1800000000, 1800000000, 0)
 
 
+@register_jitable  # also compiled into fcu.mavlink.fleet_messages
 def _pwm(thrust: float, thrust_max: float) -> int:
     if not thrust_max > 0.0:
         return 1000

@@ -30,12 +30,15 @@ from fcu.mavlink.mission_service import MESSAGES as MISSION_MESSAGES
 from fcu.mavlink.mission_service import MissionService
 from fcu.mavlink.param_service import ParamService
 from fcu.mavlink.signing import disable_signing, enable_signing, signing_counters
-from fcu.mavlink.streams import StreamScheduler
+from fcu.mavlink.streams import StreamScheduler, StreamTable
 
 log = logging.getLogger(__name__)
 
 R = mavlink2  # MAV_RESULT_* and MAV_CMD_* constants
 _BEHAVIOUR = {px4: px4_commands, ardupilot: ardupilot_commands}
+# Every message a link can stream, as the columns of its schedule: PX4's default streams in their order first.
+STREAMABLE = frozenset(outbound.BUILDERS) - outbound.REQUEST_ONLY | {"MISSION_CURRENT"}
+STREAM_COLUMNS = tuple(dict.fromkeys([*px4.GCS_STREAM_RATES_HZ, *px4.API_STREAM_RATES_HZ, *sorted(STREAMABLE)]))
 
 
 @dataclass
@@ -59,11 +62,13 @@ class Request(NamedTuple):
 
 
 class MavlinkServer:
-    """Every link of one vehicle.  ``links`` pairs each link with its default stream rates."""
+    """Every link of one vehicle.  ``links`` pairs each link with its default stream rates; their
+    schedules are rows ``first_row`` on of ``table`` (a fleet's, see :mod:`fcu.mavlink.fleet_telemetry`;
+    None: a table of its own)."""
 
     def __init__(self, cfg: Config, autopilot: Autopilot, *, instance: int, personality: ModuleType,
                  links: list[tuple[DelayedLink, dict[str, float]]], unix_t: float = 0.0,
-                 streams_start_s: float = -math.inf) -> None:
+                 streams_start_s: float = -math.inf, table: StreamTable | None = None, first_row: int = 0) -> None:
         self.autopilot = autopilot
         self.on_event: Callable[[float, int, str], None] | None = None  # (sim_t, severity, text): zenoh's events
         self.personality = personality
@@ -71,9 +76,11 @@ class MavlinkServer:
         self.compid = personality.COMPID
         self.builders = dict(outbound.make_builders(personality))
         self.builders["MISSION_CURRENT"] = lambda enc, s, h: enc.encode(self.missions.current_message())
-        streamable = set(self.builders) - outbound.REQUEST_ONLY
-        self.endpoints = [LinkEndpoint(link, StreamScheduler(rates, streamable, start_s=streams_start_s),
-                                       Encoder(self.sysid, self.compid)) for link, rates in links]
+        table = StreamTable(len(links), STREAM_COLUMNS) if table is None else table
+        self.endpoints = [LinkEndpoint(link, StreamScheduler(rates, STREAMABLE, start_s=streams_start_s, table=table,
+                                                             row=first_row + j),
+                                       Encoder(self.sysid, self.compid, table.seq, first_row + j))
+                          for j, (link, rates) in enumerate(links)]
         self.commands = CommandService(self, _BEHAVIOUR[personality])
         self.param_service = ParamService(self, cfg, autopilot, personality)
         self.params = self.param_service.params
@@ -111,6 +118,7 @@ class MavlinkServer:
         """Sign every link with ``key``; an all-zero key switches signing off (ArduPilot's convention)."""
         self.signing = any(key)
         for link_id, e in enumerate(self.endpoints):
+            e.streams.table.signed[e.streams.row] = self.signing
             if self.signing:
                 enable_signing(e.parser.mav, e.enc.mav, key, link_id=link_id,
                                trusted=e.link.name in self.trusted_links, unix_s=unix_t)
@@ -124,12 +132,12 @@ class MavlinkServer:
         return [fd for e in self.endpoints for fd in e.link.filenos()]
 
     def receive(self, sim_t: float, wall_t: float) -> float:
-        """Drain the sockets into the links' delay lines; when the earliest datagram queued either way is
-        due (inf: none), which is all that reading changes of :meth:`next_due`."""
+        """Drain the sockets into the links' delay lines; when the earliest datagram received is due (inf:
+        none), which is all that reading changes of :meth:`next_due`."""
         earliest = math.inf
         for e in self.endpoints:
             e.link.receive(sim_t, wall_t)
-            earliest = min(earliest, e.link.next_release())
+            earliest = min(earliest, e.link.next_in())
         return earliest
 
     def process(self, sim_t: float, wall_t: float) -> None:
@@ -140,15 +148,18 @@ class MavlinkServer:
                     self._dispatch(msg, e, addr, sim_t, wall_t)
             e.link.rx_rejected = e.parser.rejected
 
-    def publish(self, snapshot: StepSnapshot, wall_t: float, unix_t: float) -> None:
-        """Queue the streams that are due after the step of ``snapshot``, parameter bursts and mission events."""
+    def publish(self, snapshot: StepSnapshot, wall_t: float, unix_t: float,
+                due: dict[int, list[str]] | None = None) -> None:
+        """Queue the streams that are due after the step of ``snapshot``, parameter bursts and mission events.
+        ``due``: the streams to build, by endpoint index, where a fleet's schedule has found them (None:
+        ask each link's scheduler)."""
         self._unix_t = unix_t
         sim_t = snapshot.t
         surroundings = None
         builders = self.builders
         built: dict[str, bytes] = {}  # a message due on several links is built once, restamped for the others
-        for e in self.endpoints:
-            names = e.streams.due(sim_t)
+        for j, e in enumerate(self.endpoints):
+            names = e.streams.due(sim_t) if due is None else due.get(j)
             if names:
                 surroundings = surroundings or self.surroundings()
                 enc = e.enc
@@ -169,13 +180,17 @@ class MavlinkServer:
         for e in self.endpoints:
             e.link.flush(sim_t)
 
-    def next_due(self) -> float:
+    def next_due(self, streams: bool = True) -> float:
         """The simulated time at which the links next have something to do: a stream, a datagram to
-        move either way, a repeated MISSION_ITEM_REACHED; -inf (at once) while a parameter list or a
-        mission upload is under way."""
+        move either way (``streams`` False: only inbound ones, where a fleet's telemetry schedules the
+        streams and sends what is due out), a repeated MISSION_ITEM_REACHED; -inf (at once) while a
+        parameter list or a mission upload is under way."""
         if self.param_service.listing or self.missions.uploading:
             return -math.inf
-        links = min(min(e.streams.next_due(), e.link.next_release()) for e in self.endpoints)
+        if streams:
+            links = min(min(e.streams.next_due(), e.link.next_release()) for e in self.endpoints)
+        else:
+            links = min(e.link.next_in() for e in self.endpoints)
         return min(links, self.missions.next_due())
 
     def close(self) -> None:

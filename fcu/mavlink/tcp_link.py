@@ -199,11 +199,11 @@ class TcpServerLink(DelayedLink):
         self.tx_bytes += n
         del client.tx[:n]
 
-    def next_release(self) -> float:
+    def next_out(self) -> float:
         """As a UDP link's, and now while a client's socket has not taken all that is due to it."""
         if any(client.tx for client in self._clients.values()):
             return -math.inf
-        return super().next_release()
+        return super().next_out()
 
     # ------------------------------------------------------------------ telemetry
     @property
