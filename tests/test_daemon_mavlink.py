@@ -74,14 +74,13 @@ def test_on_a_fresh_clone_the_first_heartbeat_does_not_wait_for_the_kernel_compi
     # numba writes the cache index when the compile ends: not yet, so the heartbeat did not wait for it.
     assert not list(cache.rglob("*.nbi")), "the first HEARTBEAT came only after the kernel was compiled"
     sim_at_heartbeat = fcu.api.fresh_sim_t()  # the HEARTBEAT has no time stamp: the next message's
-    deadline = time.monotonic() + 120.0
-    while not list(cache.rglob("*.nbi")):
-        assert time.monotonic() < deadline, "the background compile did not end within 120 s"
-        for _ in fcu.api.messages(0.5):
-            pass
-    hb = fcu.api.heartbeat(timeout=5.0)
-    # the compile takes tens of seconds: the loop flew on through it, interpreted, then compiled
-    assert not is_armed(hb) and fcu.api.sim_t > sim_at_heartbeat + 1.0, "flying on, compiled"
+    for _ in fcu.api.messages_sim(1.0, timeout=20.0):
+        pass
+    # The compile takes tens of seconds of CPU: the loop flew on through a simulated second of it, interpreted.
+    # (The swap to the compiled kernel once it is ready: tests/test_compiling.py.)
+    assert fcu.api.sim_t >= sim_at_heartbeat + 1.0, "the loop stopped while the kernel compiled"
+    assert not list(cache.rglob("*.nbi")), "the compile ended already: this test showed nothing"
+    assert fcu.proc.poll() is None and not is_armed(fcu.api.heartbeat(timeout=5.0)), fcu.diagnose()
 
 
 def test_starts_on_the_ground_at_home(fcu_daemon):
