@@ -103,8 +103,9 @@ def start_daemon(tmp_dir: Path, *extra: str, gcs_client: bool = True, external_a
     def diagnose() -> str:
         return holder[0].diagnose() if holder else ""
 
-    api = None if external_api else MavClient("api", diagnose)
-    gcs = MavClient("gcs", diagnose) if gcs_client or external_api else None
+    speed = float(extra[extra.index("--speed-factor") + 1]) if "--speed-factor" in extra else 1.0
+    api = None if external_api else MavClient("api", diagnose, speed=speed)
+    gcs = MavClient("gcs", diagnose, speed=speed) if gcs_client or external_api else None
     api_remote = api.port if api else free_udp_port()
     # Without a GCS client, point the GCS link at a port nobody reads: the daemon must cope.
     gcs_remote = gcs.port if gcs else free_udp_port()

@@ -4,6 +4,9 @@ under test: its custom modes, MAV_RESULT names, the SET_POSITION_TARGET_LOCAL_NE
 Clients (:class:`MavClient`) are single-threaded: every wait pumps the client's periodic duties (the
 setpoint stream, a GCS HEARTBEAT at 1 Hz) and records what arrives (latest message of each type, every
 STATUSTEXT, the simulated clock from ``time_boot_ms``).  Waits have deadlines and never sleep blindly.
+
+A wait's ``timeout`` is seconds of the FCU's clock (:class:`FcuDeadline`): the behaviour a test bounds happens
+in simulated time, which a busy machine slows down with the FCU.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ PX4_MODE_NAMES = {value: name for name, value in PX4_MODES.items()}
 MODE_FLAG_CUSTOM = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 MODE_FLAG_ARMED = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
 RESULT_NAMES = {v: k for k, v in vars(mavlink2).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
+SLOW_FCU_STRETCH = 5.0  # a wait lasts at most this many times its timeout, however slowly the FCU's clock runs
 
 
 # ------------------------------------------------------------------------- setpoints
@@ -78,17 +82,44 @@ class DaemonFailure(AssertionError):
     pass
 
 
+class FcuDeadline:
+    """The end of a wait of ``timeout`` seconds as the FCU counts them: ``timeout`` wall seconds when its
+    simulated clock keeps its speed factor (``client.speed``), longer while a starved FCU's clock lags, up
+    to ``SLOW_FCU_STRETCH`` times.  A clock that did not move at all (a dead or frozen FCU, or no time
+    stamps on this link yet) does not stretch the wait."""
+
+    def __init__(self, client: MavClient, timeout: float) -> None:
+        self.client = client
+        self.timeout = timeout
+        self.start = time.monotonic()
+        self.sim_start = client.sim_t
+        self.until = self.start + timeout  # wall, monotonic; moves on while the FCU's clock lags
+
+    def expired(self) -> bool:
+        now = time.monotonic()
+        if now < self.until:
+            return False
+        flown = self.client.sim_t - self.sim_start
+        if (self.sim_start >= 0.0 and 0.0 < flown < self.timeout * self.client.speed
+                and now < self.start + SLOW_FCU_STRETCH * self.timeout):
+            self.until = now + 0.05
+            return False
+        return True
+
+
 class MavClient:
     """A pymavlink client on one of the daemon's links (``udpin`` on a port the daemon sends to).
 
     ``sim_t`` is the latest simulated time (s) seen in a ``time_boot_ms``; ``last[type]`` the latest message
-    of each type from the FCU; ``statustexts`` every STATUSTEXT text with the wall time it arrived.
+    of each type from the FCU; ``statustexts`` every STATUSTEXT text with the wall time it arrived;
+    ``speed`` the FCU's speed factor, by which waits count the FCU's clock.
     """
 
     def __init__(self, name: str, diagnose: Callable[[], str] = lambda: "", *,
                  source_system: int = 255, source_component: int = 190, gcs_heartbeat: bool = True,
-                 port: int = 0, sysid: int = FCU_SYSID) -> None:
+                 port: int = 0, sysid: int = FCU_SYSID, speed: float = 1.0) -> None:
         self.name = name
+        self.speed = speed
         self.sysid = sysid  # the vehicle this client talks to and listens to (one of a fleet: 1 + instance + i)
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
                                                source_component=source_component)
@@ -192,11 +223,11 @@ class MavClient:
 
     def wait_for(self, kind: str | tuple[str, ...], condition: Callable[[Any], bool] = lambda m: True, *,
                  timeout: float, what: str = "") -> Any:
-        """The first FCU message of ``kind`` that satisfies ``condition`` within ``timeout`` wall seconds."""
+        """The first FCU message of ``kind`` that satisfies ``condition`` within ``timeout`` s of the FCU's clock."""
         kinds = (kind,) if isinstance(kind, str) else kind
-        until = time.monotonic() + timeout
-        while (msg := self._poll(until)) is not None:
-            if msg.get_type() in kinds and msg.get_srcSystem() == self.sysid and condition(msg):
+        deadline = FcuDeadline(self, timeout)
+        while (msg := self._poll(deadline.until)) is not None or not deadline.expired():
+            if msg is not None and msg.get_type() in kinds and msg.get_srcSystem() == self.sysid and condition(msg):
                 return msg
         last = {k: self.last.get(k) for k in kinds}
         self.fail(f"no {'/'.join(kinds)} {what or 'matching'} within {timeout} s (sim t {self.sim_t:.3f} s); "
@@ -309,12 +340,12 @@ def texts_since(client: MavClient, start: int) -> list[str]:
 def wait_any_text(client: MavClient, pattern: str, *, start: int, timeout: float) -> str | None:
     """Like :func:`wait_text`, but None instead of a failure."""
     rx = re.compile(pattern, re.IGNORECASE)
-    until = time.monotonic() + timeout
+    deadline = FcuDeadline(client, timeout)
     while True:
         for text in texts_since(client, start):
             if rx.search(text):
                 return text
-        if time.monotonic() >= until:
+        if deadline.expired():
             return None
         for _ in client.messages(0.05):
             pass
