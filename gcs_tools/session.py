@@ -96,7 +96,7 @@ class Session:
         self._next_stream_s = 0.0
         self._next_heartbeat_s = 0.0
         self._acks: dict[int, int] = {}
-        self._timesync: dict[int, float | None] = {}
+        self._timesync: dict[int, tuple[float, int, int] | None] = {}  # ts1 -> (round trip s, tc1 ns, arrival ns)
 
     @property
     def mode(self) -> str:
@@ -182,8 +182,11 @@ class Session:
 
     def measure_round_trip(self, probes: int = 10) -> float | None:
         """Link round trip in simulated s: the shortest of ``probes`` TIMESYNC exchanges (scheduling
-        only ever adds to one) times the speed factor; None if the FCU answers none."""
-        rtts = []
+        only ever adds to one) times the FCU's rate over the exchanges, from the FCU's clock in their
+        replies (tc1, simulated ns): a busy machine changes that rate from one second to the next, so
+        an older estimate would scale this round trip by another second's rate.  None if the FCU
+        answers none."""
+        replies = []  # (wall round trip s, tc1 simulated ns, arrival wall ns)
         for _ in range(probes):
             ts1 = time.monotonic_ns()
             self._timesync[ts1] = None
@@ -192,9 +195,13 @@ class Session:
             while self._timesync[ts1] is None and time.monotonic() < end:
                 self.pump(0.02)
             if self._timesync[ts1] is not None:
-                rtts.append(self._timesync[ts1])
+                replies.append(self._timesync[ts1])
         self._timesync.clear()
-        return min(rtts) * self.clock.speed if rtts else None
+        if not replies:
+            return None
+        (_, sim0, wall0), (_, sim1, wall1) = replies[0], replies[-1]
+        rate = (sim1 - sim0) / (wall1 - wall0) if wall1 > wall0 and sim1 > sim0 else self.clock.speed
+        return min(rtt for rtt, _, _ in replies) * rate
 
     def fcu_said(self) -> str:
         """"; FCU: 'text'; 'text'" with the last three distinct STATUSTEXTs of this step, or ""."""
@@ -225,7 +232,8 @@ class Session:
             self.statustexts.append(msg.text)
             log.info("FCU: %s", msg.text)
         elif kind == "TIMESYNC" and msg.tc1 != 0 and self._timesync.get(msg.ts1, 0.0) is None:
-            self._timesync[msg.ts1] = (time.monotonic_ns() - msg.ts1) * 1e-9
+            now_ns = time.monotonic_ns()
+            self._timesync[msg.ts1] = ((now_ns - msg.ts1) * 1e-9, msg.tc1, now_ns)
         self.recorder.on_message(msg)
 
     def _tick(self) -> None:
