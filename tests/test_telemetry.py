@@ -32,9 +32,11 @@ def wait_for(get: Callable[[], object], timeout_s: float = WAIT_S) -> object:
     pytest.fail(f"nothing within {timeout_s} s")
 
 
-def collect(subscriber: zenoh.Subscriber, done: Callable[[dict[str, list]], bool]) -> dict[str, list]:
-    """Samples by key (the part after fcu/<sysid>/) as (encoding, payload text, doc), until ``done``."""
-    got: dict[str, list] = {}
+def collect(subscriber: zenoh.Subscriber, done: Callable[[dict[str, list]], bool],
+            got: dict[str, list] | None = None) -> dict[str, list]:
+    """Samples by key (the part after fcu/<sysid>/) as (encoding, payload text, doc), added to ``got``,
+    until ``done``."""
+    got = {} if got is None else got
 
     def more() -> bool:
         while (sample := subscriber.try_recv()) is not None:
@@ -105,13 +107,18 @@ def test_decimation_gives_the_configured_rate_on_simulated_time_with_no_seq_gaps
     wait_matched(plane)
     rates = {"state": 100.0, "control/position": 1000.0, "timing": 10.0}  # default, rates_hz, key default
     sim_t, dt = 0.0, 0.001
-    while sim_t < 2.0 - dt / 2:  # 2 simulated seconds of a 1 kHz loop, clock built by summing steps
+    published = dict.fromkeys(rates, 0)
+    got: dict[str, list] = {}
+    for step in range(1, 2001):  # 2 simulated seconds of a 1 kHz loop, clock built by summing steps
         for key in rates:
             if plane.due(key, sim_t):
                 plane.publish(key, sim_t, {})
+                published[key] += 1
         sim_t += dt
-    expected = {key: round(2.0 * rate) for key, rate in rates.items()}
-    got = collect(subscriber, lambda got: all(len(got.get(k, ())) >= n for k, n in expected.items()))
+        if step % 100 == 0:
+            # A paced loop publishes 0.1 s of samples in 0.1 s; all 2 s at once would measure zenoh's queue
+            # (which drops when full, by design), not the decimation.  So the subscriber catches up first.
+            collect(subscriber, lambda got: all(len(got.get(k, ())) >= n for k, n in published.items()), got)
     for key, rate in rates.items():
         docs = [doc for _, _, doc in got[key]]
         assert abs(len(docs) - 2.0 * rate) <= 1, key
