@@ -109,13 +109,16 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Itera
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """Compile the flight core's kernel once, before any test: every ``fcu run`` started later loads it
-    from the on-disk cache instead of compiling it in the background during a timed test.  Load
+    """Compile every kernel once, before any test (and before pytest-xdist starts its workers): every
+    ``fcu run`` started later loads them from the on-disk cache instead of compiling them in the background
+    during a timed test.  Load
     matplotlib's font list too: on a fresh machine building it runs ``fc-list``, a process, which a pure
     test that draws a figure must not be blamed for."""
     import matplotlib.font_manager  # noqa: F401
 
-    import fcu.autopilot.fleet_kernel  # noqa: F401 - registers the fleet's kernels, compiled with the core's
+    # registers the fleet's kernel and the streams' packer, compiled with the core's
+    import fcu.autopilot.fleet_kernel
+    import fcu.mavlink.fleet_telemetry  # noqa: F401
     from fcu.core.flight_core import compile_kernel
 
     compile_kernel(wait=True)
