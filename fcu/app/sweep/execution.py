@@ -29,8 +29,10 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[Client]:
         with Client(scheduler, timeout=CONNECT_TIMEOUT_S) as client:
             yield client
         return
+    # Only CRITICAL from the workers: after a Ctrl-C their shutdown races their heartbeat to the closed
+    # scheduler and logs tracebacks nobody needs, and a task that fails comes back as its rows' reason.
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+                      silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
         yield client
 
 
