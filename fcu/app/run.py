@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import gc
 import logging
-import math
 import signal
 import sys
 import time
@@ -165,6 +164,11 @@ class Daemon:
         for i, v in enumerate(self.vehicles):
             v.autopilot.on_config_change = _follow_config(v.server, self.telemetry, i)
         self.sockets = Sockets(servers)
+        # when each vehicle's edges next have something to do besides the streams (the fleet's telemetry
+        # schedules those), and the earliest of those: on a step before it, with nothing noted and no stream
+        # that needs the builders, no vehicle is visited and no array is looked at
+        self._wake = np.array([server.next_due(streams=False) for server in servers])
+        self._earliest = float(self._wake.min())
         self.session: Any = None
         self.outbox: Any = None
         if cfg.zenoh.enabled:
@@ -192,14 +196,8 @@ class Daemon:
         return self.fleet.autopilots[0]
 
     def run(self) -> None:
-        fleet, vehicles, sockets = self.fleet, self.vehicles, self.sockets
+        fleet, vehicles = self.fleet, self.vehicles
         n, dt = fleet.n, fleet.dt
-        # when each vehicle's edges next have something to do besides the streams (the fleet's telemetry
-        # schedules those), and the earliest of those: on a step before it, with nothing noted and no stream
-        # that needs the builders, no vehicle is visited and no array is looked at
-        wake = np.array([v.server.next_due(streams=False) for v in vehicles])
-        earliest = float(wake.min())
-        telemetry = self.telemetry
         bridged = [v for v in vehicles if v.bridge is not None]
         per_turn = -(-len(bridged) // QUERY_TURNS)
         turn = 0
@@ -221,26 +219,13 @@ class Daemon:
                 if due:
                     # What arrived since the last step is read now, once: received during the wait it would
                     # bear the same simulated time, and every datagram of a flood would wake the loop.
-                    earliest = min(earliest, self._read(sockets.ready(), wake))
+                    self.read()
                 for k in range(due):
                     start = time.perf_counter()
-                    fleet.step(wall)
-                    t = fleet.t + _EPS_S
-                    unix = time.time()
-                    streams = telemetry.step(wall, unix, wake)
-                    if t >= earliest or fleet.noted or streams:
-                        visits = np.flatnonzero(wake <= t).tolist() if t >= earliest or streams else []
-                        noted = fleet.take_noted()
-                        if noted:
-                            visits = sorted(set(visits).union(noted))
-                        for i in visits:
-                            wake[i] = vehicles[i].visit(wall, unix, timing, streams.get(i, _NONE_DUE))
-                            telemetry.visited(i)
-                        earliest = float(wake.min())
-                    telemetry.flush()
+                    self.step(wall, timing)
                     pacer.record(wall, time.perf_counter() - start)
                     if k % IO_EVERY_STEPS == IO_EVERY_STEPS - 1 and k < due - 1:
-                        earliest = min(earliest, self._read(sockets.ready(), wake))
+                        self.read()
                     wall = time.monotonic()
                 if bridged:
                     for _ in range(per_turn):
@@ -255,13 +240,12 @@ class Daemon:
         finally:
             self.close()
 
-    def _read(self, ready: set[int], wake: np.ndarray) -> float:
-        """Read the sockets of the vehicles in ``ready`` into their links' delay lines; the earliest time at
-        which one of them now has a datagram to handle (inf: none)."""
+    def read(self) -> None:
+        """Read every link with something to read into its delay line."""
+        ready = self.sockets.ready()
         if not ready:
-            return math.inf
-        sim_t, wall = self.fleet.t, time.monotonic()
-        earliest = math.inf
+            return
+        sim_t, wall, wake = self.fleet.t, time.monotonic(), self._wake
         for i in ready:
             server = self.vehicles[i].server
             release = server.receive(sim_t, wall)
@@ -269,8 +253,27 @@ class Daemon:
                 self.sockets.update(i)
             if release < wake[i]:
                 wake[i] = release
-            earliest = min(earliest, release)
-        return earliest
+                self._earliest = min(self._earliest, release)
+
+    def step(self, wall: float, timing: Any) -> None:
+        """One step of the fleet, then the visits of the vehicles whose edges have something to do in it
+        and the datagrams due out.  ``timing``: the pacer's figures, for the zenoh ``timing`` keys."""
+        fleet, telemetry, wake = self.fleet, self.telemetry, self._wake
+        fleet.step(wall)
+        t = fleet.t + _EPS_S
+        unix = time.time()
+        streams = telemetry.step(wall, unix, wake)
+        if t >= self._earliest or fleet.noted or streams:
+            visits = np.flatnonzero(wake <= t).tolist() if t >= self._earliest or streams else []
+            noted = fleet.take_noted()
+            if noted:
+                visits = sorted(set(visits).union(noted))
+            vehicles = self.vehicles
+            for i in visits:
+                wake[i] = vehicles[i].visit(wall, unix, timing, streams.get(i, _NONE_DUE))
+                telemetry.visited(i)
+            self._earliest = float(wake.min())
+        telemetry.flush()
 
     def _log_status(self, pacer: Pacer) -> None:
         s = pacer.stats()
