@@ -246,9 +246,9 @@ class Daemon:
         if not ready:
             return
         sim_t, wall, wake = self.fleet.t, time.monotonic(), self._wake
-        for i in ready:
+        for i, endpoints in ready.items():
             server = self.vehicles[i].server
-            release = server.receive(sim_t, wall)
+            release = server.receive(sim_t, wall, endpoints)
             if self.sockets.dynamic[i]:
                 self.sockets.update(i)
             if release < wake[i]:
@@ -264,7 +264,7 @@ class Daemon:
         unix = time.time()
         streams = telemetry.step(wall, unix, wake)
         if t >= self._earliest or fleet.noted or streams:
-            visits = np.flatnonzero(wake <= t).tolist() if t >= self._earliest or streams else []
+            visits = (wake <= t).nonzero()[0].tolist() if t >= self._earliest or streams else []
             noted = fleet.take_noted()
             if noted:
                 visits = sorted(set(visits).union(noted))

@@ -110,25 +110,31 @@ class VehicleEdges:
 
     def visit(self, wall_t: float, unix_t: float, timing: Any, streams: dict[int, list[str]]) -> float:
         """After a step: what the vehicle said, the ``streams`` due that its builders make (by endpoint;
-        the fleet's compiled telemetry has queued the others), the messages whose transport delay has
-        elapsed, the datagrams due out; the simulated time at which there is something to do again
-        besides the streams."""
-        server, bridge = self.server, self.bridge
-        snapshot = self.autopilot.snapshot
-        sim_t = snapshot.t
-        server.say(snapshot.events, sim_t, wall_t)
-        server.publish(snapshot, wall_t, unix_t, streams)
-        if bridge is not None:
-            bridge.publish(snapshot, timing, wall_t)
+        the fleet's compiled telemetry has queued the others and sends every link's due datagrams after
+        the visits), the messages whose transport delay has elapsed; the simulated time at which there is
+        something to do again besides the streams."""
+        server, bridge, autopilot = self.server, self.bridge, self.autopilot
+        sim_t = autopilot.t
+        # Most visits only hand over received messages: the snapshot is built when something reads it.
+        snapshot = None
+        if streams or bridge is not None or autopilot.has_events:
+            snapshot = autopilot.snapshot
+            server.say(snapshot.events, sim_t, wall_t)
+            server.publish_streams(snapshot, wall_t, unix_t, streams)
+            if bridge is not None:
+                bridge.publish(snapshot, timing, wall_t)
+        server.serve(sim_t, wall_t, unix_t)
         server.process(sim_t, wall_t)
-        server.flush(sim_t)
+        if snapshot is None and autopilot.snapshot_taken:
+            # a handler read this step's snapshot, which took what had been said before it: say that now
+            server.say(autopilot.snapshot.events, sim_t, wall_t)
         due = server.next_due(streams=False)
         return due if bridge is None else min(due, bridge.next_due())
 
 
 class Sockets:
-    """Every socket of the fleet in one selector, each mapped to its vehicle: asking which are readable
-    costs the same for one vehicle or a thousand, and names the vehicles to read."""
+    """Every socket of the fleet in one selector, each mapped to its vehicle and link: asking which are
+    readable costs the same for one vehicle or a thousand, and names the links to read."""
 
     def __init__(self, servers: Sequence[MavlinkServer]) -> None:
         self._selector = selectors.DefaultSelector()
@@ -143,13 +149,18 @@ class Sockets:
         # all again: a closed socket's number may already be a new socket's
         for fd in self._fds[i]:
             self._selector.unregister(fd)
-        self._fds[i] = set(self.servers[i].filenos())
-        for fd in self._fds[i]:
-            self._selector.register(fd, selectors.EVENT_READ, i)
+        fds = {fd: j for j, e in enumerate(self.servers[i].endpoints) for fd in e.link.filenos()}
+        self._fds[i] = set(fds)
+        for fd, j in fds.items():
+            self._selector.register(fd, selectors.EVENT_READ, (i, j))
 
-    def ready(self) -> set[int]:
-        """The vehicles with a readable socket now."""
-        return {key.data for key, _ in self._selector.select(0)}
+    def ready(self) -> dict[int, set[int]]:
+        """The vehicles with a readable socket now, each with its links (endpoint indices) to read."""
+        ready: dict[int, set[int]] = {}
+        for key, _ in self._selector.select(0):
+            i, j = key.data
+            ready.setdefault(i, set()).add(j)
+        return ready
 
     def close(self) -> None:
         self._selector.close()

@@ -78,6 +78,21 @@ class Autopilot:
         return self.modes.mode
 
     @property
+    def t(self) -> float:
+        """Simulated time of the latest step, s."""
+        return self.core.t
+
+    @property
+    def has_events(self) -> bool:
+        """Whether something was said since the latest snapshot (the next one carries it)."""
+        return bool(self._events)
+
+    @property
+    def snapshot_taken(self) -> bool:
+        """Whether the snapshot of the latest step is built (it has taken what was said before it)."""
+        return self._snapshot is not None and self._snapshot_at == self.core.steps
+
+    @property
     def dt(self) -> float:
         """The plant step, s of simulated time."""
         return self.core.dt

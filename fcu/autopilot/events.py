@@ -41,6 +41,9 @@ class EventStream:
         self._said[text] = wall_t
         self._queue.append(Event(severity, text))
 
+    def __len__(self) -> int:
+        return len(self._queue)
+
     def drain(self) -> tuple[Event, ...]:
         """Everything said since the last call, oldest first."""
         if not self._queue:

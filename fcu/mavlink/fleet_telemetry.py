@@ -231,7 +231,7 @@ class FleetTelemetry:
         if t + _EPS_S < self._earliest_out:
             return
         links, out_due = self.links, self.out_due
-        for r in np.flatnonzero(out_due <= t + _EPS_S).tolist():
+        for r in (out_due <= t + _EPS_S).nonzero()[0].tolist():
             link = links[r][1]
             link.flush(t)
             out_due[r] = link.next_out()

@@ -131,13 +131,15 @@ class MavlinkServer:
         """The sockets to wait on now (a TCP link gains and loses clients)."""
         return [fd for e in self.endpoints for fd in e.link.filenos()]
 
-    def receive(self, sim_t: float, wall_t: float) -> float:
-        """Drain the sockets into the links' delay lines; when the earliest datagram received is due (inf:
-        none), which is all that reading changes of :meth:`next_due`."""
+    def receive(self, sim_t: float, wall_t: float, endpoints: Iterable[int] | None = None) -> float:
+        """Drain the sockets of ``endpoints`` (indices; None: all) into their links' delay lines; when the
+        earliest datagram received on them is due (inf: none), which is all that reading changes of
+        :meth:`next_due`."""
         earliest = math.inf
-        for e in self.endpoints:
-            e.link.receive(sim_t, wall_t)
-            earliest = min(earliest, e.link.next_in())
+        for j in range(len(self.endpoints)) if endpoints is None else endpoints:
+            link = self.endpoints[j].link
+            link.receive(sim_t, wall_t)
+            earliest = min(earliest, link.next_in())
         return earliest
 
     def process(self, sim_t: float, wall_t: float) -> None:
@@ -148,11 +150,10 @@ class MavlinkServer:
                     self._dispatch(msg, e, addr, sim_t, wall_t)
             e.link.rx_rejected = e.parser.rejected
 
-    def publish(self, snapshot: StepSnapshot, wall_t: float, unix_t: float,
-                due: dict[int, list[str]] | None = None) -> None:
-        """Queue the streams that are due after the step of ``snapshot``, parameter bursts and mission events.
-        ``due``: the streams to build, by endpoint index, where a fleet's schedule has found them (None:
-        ask each link's scheduler)."""
+    def publish_streams(self, snapshot: StepSnapshot, wall_t: float, unix_t: float,
+                        due: dict[int, list[str]] | None = None) -> None:
+        """Queue the streams that are due after the step of ``snapshot``.  ``due``: the streams to build, by
+        endpoint index, where a fleet's schedule has found them (None: ask each link's scheduler)."""
         self._unix_t = unix_t
         sim_t = snapshot.t
         surroundings = None
@@ -173,6 +174,10 @@ class MavlinkServer:
                     if frame:
                         frames.append(frame)
                 e.link.send_all(frames, sim_t, wall_t)
+
+    def serve(self, sim_t: float, wall_t: float, unix_t: float) -> None:
+        """The parameter bursts and mission events due now."""
+        self._unix_t = unix_t
         self.param_service.send_due(sim_t)
         self.missions.publish(sim_t, wall_t)
 
