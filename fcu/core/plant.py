@@ -257,10 +257,12 @@ def body_rates(s, c):  # noqa: ANN001, ANN201 - kernel
 @register_jitable
 def is_finite(s):  # noqa: ANN001, ANN201 - kernel
     """Position, velocity and attitude (of both models) all finite."""
-    total = 0.0
+    # Element by element: one sum of them found a non-finite one too, but an inf and a -inf in it made
+    # numpy warn on stderr while the kernel ran interpreted (before its first compile).
     for i in range(X, WZ + 1):
-        total += s[i]
-    return math.isfinite(total)
+        if not math.isfinite(s[i]):
+            return False
+    return True
 
 
 def _slot(index: int, doc: str) -> property:
