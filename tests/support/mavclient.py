@@ -137,6 +137,10 @@ class MavClient:
         self.setpoints_sent = 0
         self.last_setpoint_wall = -math.inf
         self.last_setpoint_sim = -math.inf  # the latest simulated time seen when the last setpoint left
+        # the FCU's clock against this process's: the largest (time_boot_ms - speed * wall at reading) of the
+        # last second, from the message read soonest after it was sent (see sim_now)
+        self._clock_offset = -math.inf
+        self._clock_offset_wall = -math.inf
 
     def close(self) -> None:
         self.conn.close()
@@ -148,8 +152,8 @@ class MavClient:
 
     def stream(self, fields: dict[str, Any] | Callable[[float], dict[str, Any]] | None, rate_hz: float = 20.0) -> None:
         """Send SET_POSITION_TARGET_LOCAL_NED at ``rate_hz`` (wall clock) from now on, during every wait.
-        ``fields`` is a :func:`setpoint` dict, or a function of the client's simulated time giving one;
-        None stops the stream."""
+        ``fields`` is a :func:`setpoint` dict, or a function of the FCU's simulated time (:meth:`sim_now`)
+        giving one; None stops the stream."""
         self._stream_fields = fields
         self._stream_period = 1.0 / rate_hz
         self._next_setpoint = 0.0
@@ -171,7 +175,7 @@ class MavClient:
         now = time.monotonic()
         if self._stream_fields is not None and now >= self._next_setpoint:
             fields = self._stream_fields
-            self.send_setpoint(fields(self.sim_t) if callable(fields) else fields)
+            self.send_setpoint(fields(self.sim_now()) if callable(fields) else fields)
             self._next_setpoint = max(self._next_setpoint + self._stream_period, now)
         if self.gcs_heartbeat and now >= self._next_heartbeat:
             self.conn.mav.heartbeat_send(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 0)
@@ -204,8 +208,19 @@ class MavClient:
         boot_ms = getattr(msg, "time_boot_ms", None)
         if boot_ms is not None and msg.get_srcSystem() == self.sysid:
             self.sim_t = max(self.sim_t, boot_ms * 1e-3)
+            now = time.monotonic()
+            offset = boot_ms * 1e-3 - self.speed * now
+            if offset > self._clock_offset or now - self._clock_offset_wall > 1.0:
+                self._clock_offset, self._clock_offset_wall = offset, now
         if kind == "STATUSTEXT":
             self.statustexts.append((time.monotonic(), msg.text))
+
+    def sim_now(self) -> float:
+        """The FCU's simulated time now, as this process's clock carries on from the least delayed of the
+        FCU's messages of the last second (about one transport delay old).  ``sim_t``, the latest time read,
+        is as old again as this process was late to read it: after a stall on a busy machine, a stream
+        computed from it would send the trajectory of the past."""
+        return max(self.sim_t, self._clock_offset + self.speed * time.monotonic())
 
     def messages(self, duration: float) -> Iterator[Any]:
         """Every FCU message for ``duration`` wall seconds."""
