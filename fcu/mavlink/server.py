@@ -127,16 +127,11 @@ class MavlinkServer:
 
     # ------------------------------------------------------------------ the loop's calls
 
-    def filenos(self) -> list[int]:
-        """The sockets to wait on now (a TCP link gains and loses clients)."""
-        return [fd for e in self.endpoints for fd in e.link.filenos()]
-
-    def receive(self, sim_t: float, wall_t: float, endpoints: Iterable[int] | None = None) -> float:
-        """Drain the sockets of ``endpoints`` (indices; None: all) into their links' delay lines; when the
-        earliest datagram received on them is due (inf: none), which is all that reading changes of
-        :meth:`next_due`."""
+    def receive(self, sim_t: float, wall_t: float, endpoints: Iterable[int]) -> float:
+        """Drain the sockets of ``endpoints`` (indices) into their links' delay lines; when the earliest
+        datagram received on them is due (inf: none), which is all that reading changes of :meth:`next_due`."""
         earliest = math.inf
-        for j in range(len(self.endpoints)) if endpoints is None else endpoints:
+        for j in endpoints:
             link = self.endpoints[j].link
             link.receive(sim_t, wall_t)
             earliest = min(earliest, link.next_in())
@@ -180,10 +175,6 @@ class MavlinkServer:
         self._unix_t = unix_t
         self.param_service.send_due(sim_t)
         self.missions.publish(sim_t, wall_t)
-
-    def flush(self, sim_t: float) -> None:
-        for e in self.endpoints:
-            e.link.flush(sim_t)
 
     def next_due(self, streams: bool = True) -> float:
         """The simulated time at which the links next have something to do: a stream, a datagram to
