@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import socket
 import time
 
@@ -27,14 +28,17 @@ def test_complete_prefix_cuts_at_frame_boundaries():
 
 
 def pump(link: TcpServerLink, sim_t: float, until, timeout: float = 3.0):
+    """Read the link whenever one of its sockets (the listener, a client) is readable, until ``until()``."""
     end = time.monotonic() + timeout
-    while time.monotonic() < end:
+    while True:
         link.receive(sim_t, time.monotonic())
         got = until()
         if got:
             return got
-        time.sleep(0.005)
-    raise AssertionError("timed out")
+        remaining = end - time.monotonic()
+        if remaining <= 0:
+            raise AssertionError("timed out")
+        select.select(link.filenos(), [], [], remaining)
 
 
 @pytest.mark.e2e

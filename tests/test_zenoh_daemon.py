@@ -16,8 +16,9 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
-from collections import defaultdict, deque
+from collections import defaultdict
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -310,20 +311,22 @@ def test_liveliness_appears_on_start_and_goes_on_sigterm(fcu_daemon, tmp_path):
     # The test's peer listens first and the daemon connects to it, so the token's arrival is seen live.
     tap_endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     session = zenoh.open(peer_config(listen=(tap_endpoint,)))
-    seen: deque[tuple[float, str, zenoh.SampleKind]] = deque()
+    seen: list[tuple[str, zenoh.SampleKind]] = []
+    changed = threading.Condition()
+
+    def on_token(sample: zenoh.Sample) -> None:
+        with changed:
+            seen.append((str(sample.key_expr), sample.kind))
+            changed.notify_all()
+
     try:
-        watcher = session.liveliness().declare_subscriber(
-            "fcu/*/alive", lambda s: seen.append((time.monotonic(), str(s.key_expr), s.kind)), history=True)
+        watcher = session.liveliness().declare_subscriber("fcu/*/alive", on_token, history=True)
         fcu, _ = start_fcu(fcu_daemon, tmp_path, None, "--zenoh-connect", tap_endpoint)
 
-        def wait_kind(kind: zenoh.SampleKind, timeout: float) -> float:
-            deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                for wall, key, k in list(seen):
-                    if key == f"fcu/{SYSID}/alive" and k == kind:
-                        return wall
-                time.sleep(0.01)
-            raise AssertionError(f"no liveliness {kind} within {timeout} s; seen {list(seen)}\n{fcu.diagnose()}")
+        def wait_kind(kind: zenoh.SampleKind, timeout: float) -> None:
+            with changed:
+                if not changed.wait_for(lambda: (f"fcu/{SYSID}/alive", kind) in seen, timeout):
+                    raise AssertionError(f"no liveliness {kind} within {timeout} s; seen {seen}\n{fcu.diagnose()}")
 
         wait_kind(zenoh.SampleKind.PUT, 5.0)
         fcu.proc.send_signal(signal.SIGTERM)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 from collections import defaultdict, deque
 from collections.abc import Callable
@@ -41,12 +42,14 @@ class ZenohTap:
         self.session = zenoh.open(peer_config(connect=connect, listen=listen))
         self.diagnose = diagnose
         self._raw: deque[tuple[float, str, str, bytes]] = deque()
+        self._arrived = threading.Event()  # set by the callback: a wait wakes when a sample comes
         self.samples: dict[str, list[Sample]] = defaultdict(list)
         self._prefix = f"fcu/{sysid}/"
         self._subscriber = self.session.declare_subscriber(f"{self._prefix}**", self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._raw.append((time.monotonic(), str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
+        self._arrived.set()
 
     def drain(self, pump: MavClient | None = None) -> dict[str, list[Sample]]:
         """Parse what arrived; ``pump``'s setpoint stream and heartbeat go on every 200 samples meanwhile
@@ -73,6 +76,7 @@ class ZenohTap:
              pump: MavClient | None = None) -> None:
         deadline = time.monotonic() + timeout
         while True:
+            self._arrived.clear()
             self.drain(pump)
             if condition(self):
                 return
@@ -83,7 +87,7 @@ class ZenohTap:
                 for _ in pump.messages(0.02):
                     pass
             else:
-                time.sleep(0.02)
+                self._arrived.wait(min(0.1, max(0.0, deadline - time.monotonic())))
 
     def wait_sim(self, sim_seconds: float, *, pump: MavClient | None, key: str = "state",
                  timeout: float = 20.0) -> None:
