@@ -64,7 +64,7 @@ class FlyingPlane(threading.Thread):
             if step % 500 == 0 and self.plane.has_subscribers("events"):
                 self.plane.event(sim_t, 6, f"tick {step}")
             step += 1
-            time.sleep(0.001)
+            self.stop.wait(0.001)  # paces the steps; a stop ends the wait at once
 
     def __enter__(self) -> FlyingPlane:
         self.start()

@@ -50,7 +50,7 @@ def test_two_clients_get_telemetry_replies_go_to_one_and_input_waits_for_the_del
         pump(link, 0.0, lambda: len(link.clients) == 2)
         hb = frame(7)
         a.sendall(hb[:4])  # a frame split across two writes arrives whole
-        time.sleep(0.05)
+        pump(link, 1.0, lambda: link.counters()["rx_bytes"] == 4)  # the first part read alone
         a.sendall(hb[4:])
         pump(link, 1.0, lambda: link.counters()["queued_in"] == 1)
         assert link.inbound(1.019) == []
