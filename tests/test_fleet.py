@@ -9,6 +9,7 @@ import pytest
 from fcu.autopilot.autopilot import Autopilot
 from fcu.autopilot.fleet import Fleet
 from fcu.autopilot.modes import Mode
+from fcu.autopilot.setpoint import OffboardTarget
 from fcu.config import Config, with_override
 from tests.support.autopilot_flights import flights, fly, rules_of
 
@@ -81,3 +82,33 @@ def test_a_hovering_fleet_runs_no_mode_logic_step_by_step(monkeypatch):
     fleet.autopilots[4].set_mode(Mode.LAND, fleet.t)
     fleet.step(fleet.t)
     assert updates == [4]  # a command: that vehicle, once
+
+
+def test_a_setpoint_stream_in_offboard_is_flown_without_waking_the_mode_logic(monkeypatch):
+    fleet = Fleet([Config()], [1])
+    ap = fleet.autopilots[0]
+    first = OffboardTarget(px=1.0, py=0.0, pz=2.0)
+    ap.offboard_setpoint(first, 0.0)
+    ap.arm(False, 0.0)
+    ap.set_mode(Mode.OFFBOARD, 0.0)
+    for k in range(3000):  # climbing to the first target, streaming at 50 Hz
+        if k % 20 == 0:
+            ap.offboard_setpoint(first, fleet.t)
+        fleet.step(fleet.t)
+    assert ap.mode == Mode.OFFBOARD
+    updates = []
+    real_update = Autopilot.update
+    monkeypatch.setattr(Autopilot, "update", lambda self, wall_t: (updates.append(fleet.t), real_update(self, wall_t)))
+    for k in range(2000):  # 2 s of setpoints toward x = 2 m
+        if k % 20 == 0:
+            ap.offboard_setpoint(OffboardTarget(px=2.0, py=0.0, pz=2.0), fleet.t)
+        fleet.step(fleet.t)
+    # no update per setpoint: at most the wakes of the offboard-loss deadline (one per timeout)
+    timeout = Config().failsafe.offboard_loss_timeout_s
+    assert len(updates) <= 2.0 / timeout + 1
+    assert ap.core.plant.x == pytest.approx(2.0, abs=0.1)  # yet each new target was flown
+    lost = fleet.t
+    while ap.mode == Mode.OFFBOARD and fleet.t < lost + 5.0:  # the stream stops: the failsafe still fires
+        fleet.step(fleet.t)
+    assert ap.mode == Mode.HOLD
+    assert fleet.t - lost == pytest.approx(timeout, abs=0.02)

@@ -182,7 +182,7 @@ class Autopilot:
         self.fleet.watch_changed(self.index, self.watch)
 
     def _command(self, source: str) -> None:
-        f, modes = self._flight, self.modes
+        modes = self.modes
         if source.startswith("mission-"):
             leg = modes.mission.leg
             if leg.kind == "goto":
@@ -196,10 +196,8 @@ class Autopilot:
                 self._fly(fk.HOLD)
         elif source == "offboard":
             target = modes.offboard_target
-            if target is not None and target is not self._flown_target:
-                self._flown_target = target
-                f[fk.F_TARGET:fk.F_TARGET + 11] = target
-                f[fk.F_SERIAL] += 1.0
+            if target is not None:
+                self._fly_target(target)
             self._fly(fk.OFFBOARD if target is not None else fk.HOLD)
         elif source == "hold" and modes.hold_target is not None:
             target = modes.hold_target
@@ -207,6 +205,15 @@ class Autopilot:
         else:
             self._fly({"idle": fk.IDLE, "takeoff": fk.TAKEOFF, "land": fk.LAND, "rtl": fk.RTL}.get(source, fk.HOLD),
                       takeoff_alt=modes.takeoff_altitude_m)
+
+    def _fly_target(self, target: OffboardTarget) -> None:
+        """Into the flight command, if it is not there yet: the kernel's filter starts shaping it when
+        the serial changes."""
+        if target is not self._flown_target:
+            self._flown_target = target
+            f = self._flight
+            f[fk.F_TARGET:fk.F_TARGET + 11] = target
+            f[fk.F_SERIAL] += 1.0
 
     def _fly(self, code: int, *, takeoff_alt: float | None = None, goto: tuple | None = None,
              speed: float = math.nan) -> None:
@@ -306,10 +313,12 @@ class Autopilot:
             return problem
         target, note = clamp_setpoint(target, self.cfg.limits, self.fence)
         if note and not self._clamping:
-            self._events.say(SEVERITY_INFO, f"Offboard: {note}", wall_t)
+            self.announce(SEVERITY_INFO, f"Offboard: {note}", wall_t)
         self._clamping = bool(note)
-        self.modes.offboard_setpoint(target, wall_t)
-        self.fleet.touch(self.index)
+        if self.modes.offboard_setpoint(target, wall_t) != "target":
+            self.fleet.touch(self.index)
+        elif self.source == "offboard":  # what refresh would write, without waking the mode logic for it
+            self._fly_target(self.modes.offboard_target)
         return None
 
     # ------------------------------------------------------------------ missions (fcu.mavlink.mission_protocol's store)

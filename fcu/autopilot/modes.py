@@ -332,17 +332,21 @@ class ModeStateMachine:
         delay = self.failsafe_cfg.offboard_loss_land_delay_s
         self._say(SEVERITY_CRITICAL, f"{_BATTERY_TEXTS[level]}: {action} in {delay:g} s")
 
-    def offboard_setpoint(self, target: OffboardTarget, wall_t: float) -> bool:
+    def offboard_setpoint(self, target: OffboardTarget, wall_t: float) -> str:
         """A valid setpoint arrived: proof of life for the offboard gate (any mode), and the latest target.
-        False when it is dropped (GUIDED's rules outside GUIDED)."""
+        "dropped" under GUIDED's rules outside GUIDED; "target" when only the target changed, so that the
+        mode logic has nothing to decide (disarmed, or an OFFBOARD flight with a live target and no failsafe
+        under way: its watch's loss deadline, earlier than the new one, wakes it in time); else "decide"."""
         if self.rules.guided and self.mode != OFFBOARD:
-            return False
+            return "dropped"
+        routine = not self.armed or (self.mode == OFFBOARD and self._stage is None and self.offboard_target is not None
+                                     and not self._target_expired and not self._takeoff_in_place)
         self._last_setpoint_wall = wall_t
         self.offboard_target = target
         self._target_expired = False
         if self.rules.guided:
             self._takeoff_in_place = False  # a new target replaces a takeoff under way, as in ArduCopter
-        return True
+        return "target" if routine else "decide"
 
     # ------------------------------------------------------------------ missions
 
