@@ -24,6 +24,7 @@ import numpy as np
 from fcu.app.cli_util import OneLineParser, fail
 from fcu.app.pacing import Pacer
 from fcu.app.vehicles import Sockets, VehicleEdges, link_delay, log_links, open_links, vehicle_configs
+from fcu.app.wake_times import WakeTimes
 from fcu.autopilot.fleet import Fleet
 from fcu.autopilot.fleet_kernel import FLEET
 from fcu.config import Config, ConfigError, load_config, with_override
@@ -165,10 +166,9 @@ class Daemon:
             v.autopilot.on_config_change = _follow_config(v.server, self.telemetry, i)
         self.sockets = Sockets(servers)
         # when each vehicle's edges next have something to do besides the streams (the fleet's telemetry
-        # schedules those), and the earliest of those: on a step before it, with nothing noted and no stream
-        # that needs the builders, no vehicle is visited and no array is looked at
-        self._wake = np.array([server.next_due(streams=False) for server in servers])
-        self._earliest = float(self._wake.min())
+        # schedules those): on a step before the earliest, with nothing noted and no stream that needs the
+        # builders, no vehicle is visited
+        self._wakes = WakeTimes([server.next_due() for server in servers])
         self.session: Any = None
         self.outbox: Any = None
         if cfg.zenoh.enabled:
@@ -245,34 +245,28 @@ class Daemon:
         ready = self.sockets.ready()
         if not ready:
             return
-        sim_t, wall, wake = self.fleet.t, time.monotonic(), self._wake
+        sim_t, wall, wakes = self.fleet.t, time.monotonic(), self._wakes
         for i, endpoints in ready.items():
-            server = self.vehicles[i].server
-            release = server.receive(sim_t, wall, endpoints)
+            wakes.lower(i, self.vehicles[i].server.receive(sim_t, wall, endpoints))
             if self.sockets.dynamic[i]:
                 self.sockets.update(i)
-            if release < wake[i]:
-                wake[i] = release
-                self._earliest = min(self._earliest, release)
 
     def step(self, wall: float, timing: Any) -> None:
         """One step of the fleet, then the visits of the vehicles whose edges have something to do in it
         and the datagrams due out.  ``timing``: the pacer's figures, for the zenoh ``timing`` keys."""
-        fleet, telemetry, wake = self.fleet, self.telemetry, self._wake
+        fleet, telemetry, wakes = self.fleet, self.telemetry, self._wakes
         fleet.step(wall)
         t = fleet.t + _EPS_S
         unix = time.time()
-        streams = telemetry.step(wall, unix, wake)
-        if t >= self._earliest or fleet.noted or streams:
-            visits = (wake <= t).nonzero()[0].tolist() if t >= self._earliest or streams else []
-            noted = fleet.take_noted()
-            if noted:
-                visits = sorted(set(visits).union(noted))
+        streams = telemetry.step(wall, unix)
+        if t >= wakes.earliest or fleet.noted or streams:
+            visits = wakes.pop_due(t)
+            if fleet.noted or streams:
+                visits = sorted(set(visits).union(fleet.take_noted(), streams))
             vehicles = self.vehicles
             for i in visits:
-                wake[i] = vehicles[i].visit(wall, unix, timing, streams.get(i, _NONE_DUE))
+                wakes.set(i, vehicles[i].visit(wall, unix, timing, streams.get(i, _NONE_DUE)))
                 telemetry.visited(i)
-            self._earliest = float(wake.min())
         telemetry.flush()
 
     def _log_status(self, pacer: Pacer) -> None:

@@ -128,7 +128,7 @@ class VehicleEdges:
         if snapshot is None and autopilot.snapshot_taken:
             # a handler read this step's snapshot, which took what had been said before it: say that now
             server.say(autopilot.snapshot.events, sim_t, wall_t)
-        due = server.next_due(streams=False)
+        due = server.next_due()
         return due if bridge is None else min(due, bridge.next_due())
 
 

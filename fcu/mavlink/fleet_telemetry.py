@@ -188,9 +188,9 @@ class FleetTelemetry:
         """Vehicle i's configuration changed: its rotors' thrust scale may have."""
         self.work.thrust_max[i] = rotor_thrust_scale(cfg.vehicle)
 
-    def step(self, wall_t: float, unix_t: float, wake: np.ndarray) -> dict[int, dict[int, list[str]]]:
+    def step(self, wall_t: float, unix_t: float) -> dict[int, dict[int, list[str]]]:
         """After a fleet step: the compiled streams handed to their links; the rest, by vehicle and
-        endpoint, for the vehicles' builders (their ``wake`` set to now)."""
+        endpoint, for the vehicles' builders (the vehicles to visit now)."""
         t, w = self.fleet.t, self.work if TELEMETRY.ready else self._scheduling_only
         datagrams, pairs = pack_streams(self.schedule, w, self.fleet, unix_t)
         if datagrams:
@@ -209,7 +209,6 @@ class FleetTelemetry:
             for r, m in w.python[:pairs].tolist():
                 i = links[r][0]
                 due.setdefault(i, {}).setdefault(endpoint[r], []).append(columns[m])
-                wake[i] = -math.inf
         return due
 
     def _send(self, r: int, datagrams: list[bytes], t: float, wall_t: float) -> None:

@@ -140,10 +140,13 @@ class MavlinkServer:
     def process(self, sim_t: float, wall_t: float) -> None:
         """Handle every message whose transport delay has elapsed."""
         for e in self.endpoints:
-            for data, addr in e.link.inbound(sim_t):
-                for msg in e.parser.feed(data):
-                    self._dispatch(msg, e, addr, sim_t, wall_t)
-            e.link.rx_rejected = e.parser.rejected
+            due = e.link.inbound(sim_t)
+            if due:
+                parser = e.parser
+                for data, addr in due:
+                    for msg in parser.feed(data):
+                        self._dispatch(msg, e, addr, sim_t, wall_t)
+                e.link.rx_rejected = parser.rejected
 
     def publish_streams(self, snapshot: StepSnapshot, wall_t: float, unix_t: float,
                         due: dict[int, list[str]] | None = None) -> None:
@@ -176,18 +179,18 @@ class MavlinkServer:
         self.param_service.send_due(sim_t)
         self.missions.publish(sim_t, wall_t)
 
-    def next_due(self, streams: bool = True) -> float:
-        """The simulated time at which the links next have something to do: a stream, a datagram to
-        move either way (``streams`` False: only inbound ones, where a fleet's telemetry schedules the
-        streams and sends what is due out), a repeated MISSION_ITEM_REACHED; -inf (at once) while a
-        parameter list or a mission upload is under way."""
+    def next_due(self) -> float:
+        """The simulated time at which the links next have something to do besides the streams (which a
+        fleet's telemetry schedules, sending what is due out): a received datagram to hand over, a repeated
+        MISSION_ITEM_REACHED; -inf (at once) while a parameter list or a mission upload is under way."""
         if self.param_service.listing or self.missions.uploading:
             return -math.inf
-        if streams:
-            links = min(min(e.streams.next_due(), e.link.next_release()) for e in self.endpoints)
-        else:
-            links = min(e.link.next_in() for e in self.endpoints)
-        return min(links, self.missions.next_due())
+        due = self.missions.next_due()
+        for e in self.endpoints:
+            t = e.link.next_in()
+            if t < due:
+                due = t
+        return due
 
     def close(self) -> None:
         for e in self.endpoints:
