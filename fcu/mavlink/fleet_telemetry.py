@@ -43,6 +43,7 @@ class Schedule(NamedTuple):
     t0: np.ndarray
     k: np.ndarray
     next_s: np.ndarray
+    earliest: np.ndarray
     seq: np.ndarray
     signed: np.ndarray
     vehicle: np.ndarray
@@ -76,8 +77,10 @@ def _make_kernels() -> Kernels:
         """Every link's due streams at simulated time ``t``: (datagrams written, Python pairs listed)."""
         sources  # noqa: B018 - the closure variable that keys the compile cache
         datagrams = pairs = pos = 0
+        earliest = math.inf
         for r in range(s.interval.shape[0]):
             n = row_due(s.interval, s.t0, s.k, s.next_s, r, t, w.due)
+            earliest = min(earliest, s.next_s[r])
             if n == 0:
                 continue
             python = s.signed[r] != 0
@@ -108,6 +111,7 @@ def _make_kernels() -> Kernels:
                 w.datagrams[datagrams, 0], w.datagrams[datagrams, 1], w.datagrams[datagrams, 2] = r, start, pos
                 datagrams += 1
             s.seq[r] = seq
+        s.earliest[0] = earliest
         return datagrams, pairs
 
     sources = cache_key(telemetry_step)
@@ -117,7 +121,8 @@ def _make_kernels() -> Kernels:
 def _example() -> tuple[Schedule, Work]:
     table = StreamTable(1, ("ATTITUDE",))
     ints = np.zeros(1, dtype=np.int64)
-    schedule = Schedule(table.interval, table.t0, table.k, table.next_s, table.seq, ints, ints, ints, ints, ints)
+    schedule = Schedule(table.interval, table.t0, table.k, table.next_s, table.earliest, table.seq, ints, ints, ints,
+                        ints, ints)
     work = Work(np.zeros((1, 3)), np.zeros(1), ints, np.zeros(1, dtype=np.uint8), np.zeros((1, 3), dtype=np.int64),
                 np.zeros((1, 2), dtype=np.int64), ints)
     return schedule, work
@@ -143,7 +148,7 @@ def telemetry_arrays(table: StreamTable, rows: Sequence[tuple[int, int, int, int
     if n != table.interval.shape[0]:
         raise ValueError(f"the stream table has {table.interval.shape[0]} rows for {n} links")
     vehicle, sysid, compid, datagram_bytes = (np.array(column, dtype=np.int64) for column in zip(*rows))
-    schedule = Schedule(table.interval, table.t0, table.k, table.next_s, table.seq, table.signed,
+    schedule = Schedule(table.interval, table.t0, table.k, table.next_s, table.earliest, table.seq, table.signed,
                         vehicle, sysid, compid, datagram_bytes)
     code = {name: c for c, name in enumerate(fm.COMPILED)}
     compiled = np.array([code.get(name, -1) for name in table.columns], dtype=np.int64)
@@ -192,6 +197,8 @@ class FleetTelemetry:
         """After a fleet step: the compiled streams handed to their links; the rest, by vehicle and
         endpoint, for the vehicles' builders (the vehicles to visit now)."""
         t, w = self.fleet.t, self.work if TELEMETRY.ready else self._scheduling_only
+        if t + _EPS_S < self.schedule.earliest[0]:
+            return {}  # no row is due: the kernel would look at each and return
         datagrams, pairs = pack_streams(self.schedule, w, self.fleet, unix_t)
         if datagrams:
             rows = w.datagrams[:datagrams].tolist()

@@ -26,7 +26,8 @@ class StreamTable:
     (:mod:`fcu.mavlink.fleet_telemetry`): row = link, column = message (``columns``).  A stream is
     off where its ``interval`` is inf; its k-th message is due at ``t0 + k·interval`` (``t0`` NaN:
     the phase starts at the next call); ``next_s`` is each row's earliest due time, ``seq`` the
-    MAVLink sequence number of each link's encoder, ``signed`` whether it signs."""
+    MAVLink sequence number of each link's encoder, ``signed`` whether it signs; ``earliest[0]`` is no
+    later than the least ``next_s``, so that a step before it need not look at any row."""
 
     def __init__(self, rows: int, columns: Sequence[str]) -> None:
         self.columns = tuple(columns)
@@ -36,6 +37,7 @@ class StreamTable:
         self.t0 = np.full((rows, m), math.nan)
         self.k = np.zeros((rows, m), dtype=np.int64)
         self.next_s = np.full(rows, -math.inf)
+        self.earliest = np.full(1, -math.inf)
         self.seq = np.zeros(rows, dtype=np.int64)
         self.signed = np.zeros(rows, dtype=np.int64)  # 1: the link signs, its frames are pymavlink's
         self.scratch = np.zeros(m, dtype=np.int64)
@@ -106,6 +108,7 @@ class StreamScheduler:
         for name, interval in self._default_interval_s.items():
             table.interval[row, table.column[name]] = interval
         table.next_s[row] = start_s  # earliest time any stream is due: most loop steps stop at this comparison
+        table.earliest[0] = min(table.earliest[0], start_s)
 
     def due(self, sim_now: float) -> list[str]:
         """The messages whose time has come at simulated time ``sim_now`` (s), each at most once."""
@@ -136,7 +139,7 @@ class StreamScheduler:
         t, j = self.table, self.table.column[name]
         if t.interval[self.row, j] != interval_s:  # a new or changed stream starts its phase at the next call
             t.interval[self.row, j], t.t0[self.row, j] = interval_s, math.nan
-        t.next_s[self.row] = -math.inf
+        t.next_s[self.row] = t.earliest[0] = -math.inf
         return mavlink2.MAV_RESULT_ACCEPTED
 
     def interval_us(self, message: int | str) -> int:
