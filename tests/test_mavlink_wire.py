@@ -243,3 +243,23 @@ def test_a_step_of_the_fleets_streams_is_joined_into_datagrams_as_the_link_joins
             expected.append(wire.restamp(frame, (250 + k) & 0xFF))
         assert got == _joined(expected, limit), limit
         assert table.seq[0] == (250 + len(singles)) & 0xFF
+
+
+def test_the_kernel_leaves_the_earliest_due_time_and_a_rate_change_lowers_it():
+    """A step before ``StreamTable.earliest`` skips the kernel: so it must be the least due time of any
+    row after a call, and a schedule changed between calls must pull it back to at once."""
+    from fcu.mavlink.fleet_telemetry import pack_streams, telemetry_arrays
+    from fcu.mavlink.streams import StreamScheduler, StreamTable
+
+    fleet, configs = _fleet_in_flight()
+    table = StreamTable(2, ["ATTITUDE", "LOCAL_POSITION_NED"])
+    links = [StreamScheduler({"ATTITUDE": 50.0}, streamable=table.columns, table=table, row=0),
+             StreamScheduler({"LOCAL_POSITION_NED": 30.0}, streamable=table.columns, table=table, row=1)]
+    schedule, work = telemetry_arrays(table, [(0, 1, 1, 0), (0, 1, 1, 0)], configs)
+    t0 = fleet.t
+    pack_streams(schedule, work, fleet, 1.7e9)  # both streams start now
+    assert table.earliest[0] == pytest.approx(t0 + 0.02) == table.next_s.min()
+    assert links[1].set_interval("ATTITUDE", 1e6 / 200.0) == mavlink2.MAV_RESULT_ACCEPTED
+    assert table.earliest[0] == -np.inf  # the new stream of row 1 is due at the next call
+    datagrams, _ = pack_streams(schedule, work, fleet, 1.7e9)
+    assert datagrams == 1 and table.earliest[0] == pytest.approx(t0 + 0.005) == table.next_s.min()
