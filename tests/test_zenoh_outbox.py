@@ -42,3 +42,19 @@ def test_a_stalled_zenoh_bounds_the_queue_and_close_puts_what_waits():
     outbox.close()
     assert stalled.payloads == [str(i) for i in range(10)]
     outbox.close()  # idempotent
+
+
+def test_a_step_s_samples_go_to_the_thread_together_when_flushed():
+    outbox, a = Outbox(), Recorder()
+    try:
+        for i in range(5):
+            assert outbox.put(a, str(i), lambda err: None)
+        done = threading.Event()
+        outbox.put(type("Marker", (), {"put": lambda self, payload: done.set()})(), "", lambda err: None)
+        assert not done.wait(0.1), "put only batches: nothing reaches zenoh before a flush"
+        assert a.payloads == []
+        outbox.flush()
+        assert done.wait(10.0)
+        assert a.payloads == ["0", "1", "2", "3", "4"]
+    finally:
+        outbox.close()

@@ -268,6 +268,8 @@ class Daemon:
                 wakes.set(i, vehicles[i].visit(wall, unix, timing, streams.get(i, _NONE_DUE)))
                 telemetry.visited(i)
         telemetry.flush()
+        if self.outbox is not None:
+            self.outbox.flush()
 
     def _log_status(self, pacer: Pacer) -> None:
         s = pacer.stats()

@@ -223,8 +223,8 @@ class ZenohPlane:
 
     def publish(self, key: str, sim_t: float, fields: dict) -> None:
         """Send one sample of ``key``: ``fields`` plus t, seq (and frame).  Never blocks: the outbox's
-        thread puts it.  A sample that cannot be encoded is counted as dropped (its seq goes to the
-        next one), and so is one zenoh refuses, never raised."""
+        thread puts it (a shared outbox's once its owner flushes it).  A sample that cannot be encoded
+        is counted as dropped (its seq goes to the next one), and so is one zenoh refuses, never raised."""
         doc = {"t": sim_t, "seq": self._seq[key]}
         frame = self._frames[key]
         if frame is not None:
@@ -235,9 +235,12 @@ class ZenohPlane:
         except (TypeError, ValueError) as err:
             self._lost(key, err)
             return
-        if not self._outbox.put(self._publishers[key], payload, self._on_error[key]):
-            self._lost(key, OverflowError(f"more than {self._outbox.max_queued} samples wait for zenoh"))
+        outbox = self._outbox
+        if not outbox.put(self._publishers[key], payload, self._on_error[key]):
+            self._lost(key, OverflowError(f"more than {outbox.max_queued} samples wait for zenoh"))
             return
+        if self._owns_outbox:  # a shared outbox is flushed by its owner, once per step
+            outbox.flush()
         self._seq[key] += 1
         self._published[key] += 1
 
