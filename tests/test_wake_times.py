@@ -11,8 +11,7 @@ def test_the_due_vehicles_come_out_in_vehicle_order_and_once():
     assert w.earliest == 0.1
     assert w.pop_due(0.05) == []
     assert w.pop_due(0.25) == [2, 3]
-    assert w[2] == w[3] == math.inf
-    assert w.pop_due(0.25) == []
+    assert w.pop_due(0.25) == []  # once: popped, their times are unset
     assert w.earliest == 0.3
     assert w.pop_due(1.0) == [0]
     assert w.earliest == math.inf and w.pop_due(math.inf) == []
@@ -25,9 +24,9 @@ def test_a_later_time_replaces_an_earlier_one_and_lower_keeps_the_earlier():
     assert w.pop_due(0.2) == []
     w.lower(1, 0.45)
     w.lower(1, 0.9)  # later than what it has: no change
-    assert w[1] == 0.45
     assert w.pop_due(0.42) == [0]
-    assert w.pop_due(0.5) == [1]
+    assert w.earliest == 0.45
+    assert w.pop_due(0.46) == [1]
 
 
 def test_at_once_is_minus_infinity_and_repeated_times_wake_once():

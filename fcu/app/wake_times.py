@@ -23,9 +23,6 @@ class WakeTimes:
         for i, t in enumerate(times):
             self.set(i, t)
 
-    def __getitem__(self, i: int) -> float:
-        return self._at[i]
-
     @property
     def earliest(self) -> float:
         """No later than the earliest time set (inf: none is set)."""
