@@ -5,8 +5,11 @@ from __future__ import annotations
 import json
 import logging
 import math
+import queue
+import threading
 import time
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import pytest
 import zenoh
@@ -21,31 +24,42 @@ SYSID = 7
 WAIT_S = 5.0
 
 
-def wait_for(get: Callable[[], object], timeout_s: float = WAIT_S) -> object:
-    """Poll ``get`` until it returns something truthy; fail after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = get()
-        if value:
-            return value
-        time.sleep(0.001)
-    pytest.fail(f"nothing within {timeout_s} s")
+class Inbox:
+    """What a zenoh callback receives on zenoh's thread, for the test's thread to wait on: a queue whose
+    get blocks (bounded), not a poll.  ``finished`` is set when zenoh drops the handler: a get is over."""
+
+    def __init__(self) -> None:
+        self._items: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self.finished = threading.Event()
+
+    def handler(self) -> zenoh.handlers.Callback:
+        return zenoh.handlers.Callback(self._items.put, self.finished.set)
+
+    def take(self, timeout_s: float) -> Any | None:
+        """The next item, waiting at most ``timeout_s``; None if none came."""
+        try:
+            return self._items.get(timeout=max(timeout_s, 0.0))
+        except queue.Empty:
+            return None
+
+    def next(self, timeout_s: float = WAIT_S) -> Any:
+        item = self.take(timeout_s)
+        if item is None:
+            pytest.fail(f"nothing within {timeout_s} s")
+        return item
 
 
-def collect(subscriber: zenoh.Subscriber, done: Callable[[dict[str, list]], bool],
+def collect(inbox: Inbox, done: Callable[[dict[str, list]], bool],
             got: dict[str, list] | None = None) -> dict[str, list]:
     """Samples by key (the part after fcu/<sysid>/) as (encoding, payload text, doc), added to ``got``,
     until ``done``."""
     got = {} if got is None else got
-
-    def more() -> bool:
-        while (sample := subscriber.try_recv()) is not None:
-            key = str(sample.key_expr).removeprefix(f"fcu/{SYSID}/")
-            text = sample.payload.to_string()
-            got.setdefault(key, []).append((str(sample.encoding), text, json.loads(text)))
-        return done(got)
-
-    wait_for(more)
+    deadline = time.monotonic() + WAIT_S
+    while not done(got):
+        sample = inbox.next(deadline - time.monotonic())
+        key = str(sample.key_expr).removeprefix(f"fcu/{SYSID}/")
+        text = sample.payload.to_string()
+        got.setdefault(key, []).append((str(sample.encoding), text, json.loads(text)))
     return got
 
 
@@ -77,12 +91,20 @@ def peer(endpoint: str) -> Iterator[zenoh.Session]:
 
 
 @pytest.fixture
-def subscriber(peer: zenoh.Session) -> zenoh.Subscriber:
-    return peer.declare_subscriber(f"fcu/{SYSID}/**", zenoh.handlers.FifoChannel(100_000))
+def subscriber(peer: zenoh.Session) -> Inbox:
+    inbox = Inbox()
+    peer.declare_subscriber(f"fcu/{SYSID}/**", inbox.handler())
+    return inbox
 
 
 def wait_matched(plane: ZenohPlane, keys: tuple[str, ...] = tuple(KEYS)) -> None:
-    wait_for(lambda: all(plane.has_subscribers(key) for key in keys))
+    """Until the plane knows of a subscriber to each of ``keys``.  It learns that in zenoh's matching
+    callback and has no event to wait on, so this looks every millisecond, for at most ``WAIT_S``."""
+    deadline = time.monotonic() + WAIT_S
+    while not all(plane.has_subscribers(key) for key in keys):
+        if time.monotonic() > deadline:
+            pytest.fail(f"the plane saw no subscriber to {keys} within {WAIT_S} s")
+        time.sleep(0.001)
 
 
 @pytest.mark.e2e
@@ -170,25 +192,28 @@ def test_an_unencodable_sample_is_counted_as_dropped_and_seq_stays_gapless(plane
 def test_liveliness_token_is_visible_then_gone_after_close(endpoint):
     plane = open_plane(endpoint)
     with zenoh.open(peer_config(connect=(endpoint,))) as peer:
-        tokens = peer.liveliness().declare_subscriber(f"fcu/{SYSID}/alive", zenoh.handlers.FifoChannel(16),
-                                                      history=True)
-        put = wait_for(tokens.try_recv)
+        tokens = Inbox()
+        peer.liveliness().declare_subscriber(f"fcu/{SYSID}/alive", tokens.handler(), history=True)
+        put = tokens.next()
         assert (str(put.key_expr), put.kind) == (f"fcu/{SYSID}/alive", zenoh.SampleKind.PUT)
         plane.close()
         plane.close()  # idempotent
-        gone = wait_for(tokens.try_recv, timeout_s=2.0)
+        gone = tokens.next(2.0)
         assert gone.kind == zenoh.SampleKind.DELETE
 
 
 def get_reply(plane: ZenohPlane, peer: zenoh.Session, selector: str, params: Callable[[], dict]) -> tuple[str, dict]:
-    """Query from the peer while the plane's owner polls in its own thread, as the daemon loop does."""
-    replies = peer.get(selector, timeout=WAIT_S)
-
-    def answered():
+    """Query from the peer while the plane's owner polls in its own thread, as the daemon loop does
+    (between polls the test waits on the reply, a millisecond at a time)."""
+    replies = Inbox()
+    peer.get(selector, replies.handler(), timeout=WAIT_S)
+    deadline = time.monotonic() + WAIT_S
+    reply = None
+    while reply is None:
+        if time.monotonic() > deadline:
+            pytest.fail(f"no reply to {selector} within {WAIT_S} s")
         plane.poll_queries(params)
-        return replies.try_recv()
-
-    reply = wait_for(answered)
+        reply = replies.take(0.001)
     assert reply.ok is not None, reply.err
     return str(reply.ok.encoding), json.loads(reply.ok.payload.to_string())
 
@@ -213,22 +238,22 @@ def test_params_queryable_answers_from_the_callers_thread_with_current_values(pl
 @pytest.mark.e2e
 def test_a_query_flood_leaves_no_querier_waiting_and_reads_params_once_per_poll(plane, peer):
     flood = 10 * QUERY_QUEUE
-    pending = [peer.get(f"fcu/{SYSID}/params", timeout=WAIT_S) for _ in range(flood)]
-    calls, answered, finished = [], [], set()
-
-    def every_get_finished() -> bool:
-        plane.poll_queries(lambda: calls.append(1) or {"MPC_LAND_SPEED": 0.7})
-        for i, replies in enumerate(pending):
-            try:
-                while i not in finished and (reply := replies.try_recv()) is not None:
-                    answered.append(reply.ok is not None)
-            except zenoh.ZError:  # "channel is empty and closed": this get is complete
-                finished.add(i)
-        return len(finished) == flood
-
+    gets = [Inbox() for _ in range(flood)]
+    for inbox in gets:
+        peer.get(f"fcu/{SYSID}/params", inbox.handler(), timeout=WAIT_S)
+    calls = []
     started = time.monotonic()
-    wait_for(every_get_finished)
+    # the owner polls as the daemon loop does; between polls the test waits on the next unfinished get
+    while (waiting := next((inbox for inbox in gets if not inbox.finished.is_set()), None)) is not None:
+        if time.monotonic() - started > WAIT_S:
+            pytest.fail(f"{sum(not inbox.finished.is_set() for inbox in gets)} gets unfinished after {WAIT_S} s")
+        plane.poll_queries(lambda: calls.append(1) or {"MPC_LAND_SPEED": 0.7})
+        waiting.finished.wait(0.001)
     assert time.monotonic() - started < WAIT_S / 2  # answered or dropped, none left to time out
+    answered = []
+    for inbox in gets:
+        while (reply := inbox.take(0.0)) is not None:
+            answered.append(reply.ok is not None)
     assert 1 <= sum(answered) <= flood and all(answered)
     assert len(calls) <= sum(answered)  # one params() per poll that found queries, not one per query
 
@@ -258,11 +283,12 @@ def test_connect_to_a_dead_endpoint_still_opens_quickly_and_publishes(endpoint):
     try:
         assert time.monotonic() - started < HANDSHAKE_TIMEOUT_MS * 1e-3, "open did not wait for the dead endpoint"
         with zenoh.open(peer_config(connect=(endpoint,))) as session:
-            subscriber = session.declare_subscriber(f"fcu/{SYSID}/state", zenoh.handlers.FifoChannel(16))
+            samples = Inbox()
+            session.declare_subscriber(f"fcu/{SYSID}/state", samples.handler())
             wait_matched(plane, ("state",))
             assert plane.due("state", 0.0)
             plane.publish("state", 0.0, {"landed": True})
-            sample = wait_for(subscriber.try_recv)
+            sample = samples.next()
             assert json.loads(sample.payload.to_string())["landed"] is True
     finally:
         plane.close()
