@@ -16,16 +16,30 @@ from pathlib import Path
 
 _SPAN = (20000, 32768)  # above the SITL defaults (5760+, 14540+, 18570+), below Linux's ephemeral range
 _EPHEMERAL = Path("/proc/sys/net/ipv4/ip_local_port_range")
+_MIN_SHARE = 1000  # ports per worker: far more than a worker holds at once
+
+
+def _span(workers: int) -> tuple[int, int]:
+    """The ports to probe: ``_SPAN`` below the ephemeral range, or, where that range starts too low to
+    leave ``_MIN_SHARE`` a worker there, the ports above it."""
+    lo, hi = _SPAN
+    if not _EPHEMERAL.exists():
+        return lo, hi
+    first, last = (int(v) for v in _EPHEMERAL.read_text().split())
+    if min(hi, first) - lo >= _MIN_SHARE * workers:
+        return lo, min(hi, first)
+    if 65536 - (last + 1) >= _MIN_SHARE * workers:
+        return last + 1, 65536
+    raise RuntimeError(f"no {_MIN_SHARE} ports per test worker outside the ephemeral range {first}-{last} "
+                       f"({_EPHEMERAL}): narrow it, or run fewer workers")
 
 
 def _share() -> range:
     """This process's part of the span: worker k of n (``PYTEST_XDIST_WORKER`` gwk) gets the k-th n-th."""
-    lo, hi = _SPAN
-    if _EPHEMERAL.exists():
-        hi = min(hi, int(_EPHEMERAL.read_text().split()[0]))
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:]
     k = int(worker) if worker.isdigit() else 0
     n = max(int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")), k + 1)
+    lo, hi = _span(n)
     size = (hi - lo) // n
     return range(lo + k * size, lo + (k + 1) * size)
 
