@@ -25,16 +25,9 @@ def ardupilot(fcu_daemon):
         port = free_tcp_port()
         fcu = fcu_daemon("--personality", "ardupilot", "--tcp-port", str(port), *extra, wait_heartbeat=None)
         fcu.gcs.heartbeat(timeout=FIRST_HEARTBEAT_S, what="(first one, UDP GCS link)")
-        end = time.monotonic() + 10.0
-        while True:
-            try:
-                conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255,
-                                                  source_component=190, retries=0)
-                break
-            except OSError:
-                if time.monotonic() > end:
-                    raise
-                time.sleep(0.2)
+        # the TCP server listens from before the loop's first HEARTBEAT: one connect must do
+        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190,
+                                          retries=0)
         fcu.clients.append(conn)
         return fcu, conn
     return start
