@@ -7,7 +7,8 @@ step kernel (:mod:`fcu.autopilot.fleet_kernel`), and :class:`ReferenceFilter` dr
 vehicle's rows.
 
 Each axis moves its reference (position, velocity, acceleration) toward a goal: a *position* goal (a
-trajectory point with its own velocity and acceleration) or a *velocity* goal (the position integrates).  It
+trajectory point with its own velocity and acceleration) or a *velocity* goal (the position integrates;
+:mod:`~fcu.autopilot.axis_goals` makes the goals and keeps them within the limits).  It
 picks a jerk per step: a gentle critically damped linear law (three poles at -TRACKING_BANDWIDTH_RAD_S,
 :mod:`~fcu.autopilot.jerk_laws`), kept between two look-ahead bounds.  Above: the best braking (jerk <=
 MPC_JERK_MAX, |a| <= MPC_ACC_HOR_MAX / MPC_ACC_UP_MAX) must still stop at the goal, and the speed once the
@@ -37,6 +38,19 @@ import math
 import numpy as np
 from numba.extending import register_jitable
 
+from fcu.autopilot.axis_goals import (
+    ACCELERATION,
+    EXTRAPOLATION_LIMIT_S,
+    LOCK_ACCEL_M_S2,
+    LOCK_POSITION_M,
+    LOCK_VELOCITY_M_S,
+    POSITION,
+    STOP,
+    VELOCITY,
+    limit_horizontal,
+    limit_vertical,
+    sample_goals,
+)
 from fcu.autopilot.jerk_laws import position_jerk, velocity_jerk
 from fcu.autopilot.setpoint import OffboardTarget
 from fcu.config import LimitsConfig
@@ -44,11 +58,7 @@ from fcu.core.control.sliding import wrap_pi
 from fcu.core.layout import Layout
 from fcu.core.reference import Reference
 
-EXTRAPOLATION_LIMIT_S = 0.5  # PX4 asks for setpoints at > 2 Hz
 SNAP_WINDOW_S = 0.1
-LOCK_POSITION_M = 1e-6  # closer than this to the goal the axis simply follows it
-LOCK_VELOCITY_M_S = 1e-5
-LOCK_ACCEL_M_S2 = 1e-4
 LAND_PRESS_M = 0.1  # the land reference ends this far below the ground, so touchdown is firm
 RTL_ARRIVAL_RADIUS_M = 0.05
 RTL_CLIMB_TOLERANCE_M = 0.1
@@ -68,16 +78,9 @@ LIMITS = Layout("reference filter limits", xy_vel=1, xy_acc=1, z_vel_up=1, z_vel
 XY_VEL, XY_ACC, Z_UP, Z_DOWN, Z_ACC = LIMITS.xy_vel, LIMITS.xy_acc, LIMITS.z_vel_up, LIMITS.z_vel_down, LIMITS.z_acc
 JERK, LAND_SPEED, YAW_RATE_MAX = LIMITS.jerk, LIMITS.land_speed, LIMITS.yaw_rate
 
-_POSITION, _VELOCITY, _ACCELERATION = 0, 1, 2
 _EPS = 1e-12
 _MIN_SHARE = 0.05  # an axis with nothing left to do keeps this share of the horizontal limits
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
-
-# (kind, position, velocity, acceleration).  Velocity goals ignore the position; acceleration goals hold the
-# velocity they run toward once the limits are known (before that, 0) and the acceleration they run at.
-Goal = tuple[int, float, float, float]
-_STOP: Goal = (_VELOCITY, 0.0, 0.0, 0.0)
-
 
 def limit_values(limits: LimitsConfig) -> list[float]:
     """The :data:`LIMITS` row of ``limits``."""
@@ -103,7 +106,7 @@ def filter_offboard(st, lim, target, serial, dt):  # noqa: ANN001, ANN201 - kern
     numbers the samples: one not seen before is a new sample, taken to describe the trajectory at
     the moment it is first seen."""
     if serial == st[SERIAL]:
-        _step_axes(st, lim, _sample_goals(st, SAMPLE, st[AGE]), lim[Z_DOWN], dt, math.nan)
+        _step_axes(st, lim, sample_goals(st, SAMPLE, st[AGE]), lim[Z_DOWN], dt, math.nan)
         _step_yaw(st, lim, st[S_YAW], st[S_YAW_RATE], st[AGE], dt)
         st[AGE] += dt
         return
@@ -111,11 +114,11 @@ def filter_offboard(st, lim, target, serial, dt):  # noqa: ANN001, ANN201 - kern
         for i in range(3):
             v, a = st[V + i], st[A + i]
             st[P + i], st[V + i] = st[P + i] + dt * (v + 0.5 * a * dt), v + a * dt
-        _adopt(st, lim, target, False, (_STOP, _STOP, _STOP), dt)
+        _adopt(st, lim, target, False, (STOP, STOP, STOP), dt)
     else:  # the step the previous sample asked for, then what the new one changes
         age = st[AGE]
-        _step_axes(st, lim, _sample_goals(st, SAMPLE, age), lim[Z_DOWN], dt, math.nan)
-        _adopt(st, lim, target, True, _sample_goals(st, SAMPLE, age + dt), age + dt)
+        _step_axes(st, lim, sample_goals(st, SAMPLE, age), lim[Z_DOWN], dt, math.nan)
+        _adopt(st, lim, target, True, sample_goals(st, SAMPLE, age + dt), age + dt)
     st[SERIAL] = serial
     _step_yaw(st, lim, st[S_YAW], st[S_YAW_RATE], 0.0, dt)
 
@@ -123,25 +126,25 @@ def filter_offboard(st, lim, target, serial, dt):  # noqa: ANN001, ANN201 - kern
 @register_jitable
 def filter_hold(st, lim, dt):  # noqa: ANN001, ANN201 - kernel
     """Stop smoothly wherever the brakes bring the reference, and stay there (HOLD, POSCTL)."""
-    _auto(st, lim, _STOP, _STOP, _STOP, lim[Z_DOWN], dt, math.nan, math.nan)
+    _auto(st, lim, STOP, STOP, STOP, lim[Z_DOWN], dt, math.nan, math.nan)
 
 
 @register_jitable
 def filter_takeoff(st, lim, altitude_m, dt):  # noqa: ANN001, ANN201 - kernel
     """Climb vertically to ``altitude_m`` (NWU z) at the vertical limits, holding x and y."""
-    _auto(st, lim, _STOP, _STOP, (_POSITION, altitude_m, 0.0, 0.0), lim[Z_DOWN], dt, math.nan, math.nan)
+    _auto(st, lim, STOP, STOP, (POSITION, altitude_m, 0.0, 0.0), lim[Z_DOWN], dt, math.nan, math.nan)
 
 
 @register_jitable
 def filter_land(st, lim, ground_z_m, dt):  # noqa: ANN001, ANN201 - kernel
     """Descend at the land speed (MPC_LAND_SPEED) to LAND_PRESS_M below the ground, holding x and y."""
-    _auto(st, lim, _STOP, _STOP, _landing(ground_z_m), lim[LAND_SPEED], dt, math.nan, math.nan)
+    _auto(st, lim, STOP, STOP, _landing(ground_z_m), lim[LAND_SPEED], dt, math.nan, math.nan)
 
 
 @register_jitable
 def filter_goto(st, lim, x, y, z, yaw, xy_speed_m_s, dt):  # noqa: ANN001, ANN201 - kernel
     """Fly to (x, y, z) NWU at <= ``xy_speed_m_s`` horizontally, turn to ``yaw`` (NaN: keep), hold."""
-    _auto(st, lim, (_POSITION, x, 0.0, 0.0), (_POSITION, y, 0.0, 0.0), (_POSITION, z, 0.0, 0.0), lim[Z_DOWN], dt,
+    _auto(st, lim, (POSITION, x, 0.0, 0.0), (POSITION, y, 0.0, 0.0), (POSITION, z, 0.0, 0.0), lim[Z_DOWN], dt,
           xy_speed_m_s, yaw)
 
 
@@ -150,16 +153,16 @@ def filter_rtl(st, lim, home_x, home_y, return_alt_m, loiter_alt_m, xy_speed_m_s
     """Return to launch as PX4's RtlDirect: climb to ``return_alt_m`` if lower, fly home at that height
     at ``xy_speed_m_s``, descend to ``loiter_alt_m``, land.  The phase follows from the reference
     itself, so the caller keeps no RTL state."""
-    gx, gy = (_POSITION, home_x, 0.0, 0.0), (_POSITION, home_y, 0.0, 0.0)
+    gx, gy = (POSITION, home_x, 0.0, 0.0), (POSITION, home_y, 0.0, 0.0)
     if math.hypot(st[P] - home_x, st[P + 1] - home_y) <= RTL_ARRIVAL_RADIUS_M:
         if st[P + 2] > loiter_alt_m + RTL_CLIMB_TOLERANCE_M:
-            _auto(st, lim, gx, gy, (_POSITION, loiter_alt_m, 0.0, 0.0), lim[Z_DOWN], dt, math.nan, math.nan)
+            _auto(st, lim, gx, gy, (POSITION, loiter_alt_m, 0.0, 0.0), lim[Z_DOWN], dt, math.nan, math.nan)
         else:
             _auto(st, lim, gx, gy, _landing(ground_z_m), lim[LAND_SPEED], dt, math.nan, math.nan)
     elif st[P + 2] < return_alt_m - RTL_CLIMB_TOLERANCE_M:
-        _auto(st, lim, _STOP, _STOP, (_POSITION, return_alt_m, 0.0, 0.0), lim[Z_DOWN], dt, math.nan, math.nan)
+        _auto(st, lim, STOP, STOP, (POSITION, return_alt_m, 0.0, 0.0), lim[Z_DOWN], dt, math.nan, math.nan)
     else:
-        _auto(st, lim, gx, gy, (_POSITION, return_alt_m, 0.0, 0.0), lim[Z_DOWN], dt, xy_speed_m_s, math.nan)
+        _auto(st, lim, gx, gy, (POSITION, return_alt_m, 0.0, 0.0), lim[Z_DOWN], dt, xy_speed_m_s, math.nan)
 
 
 @register_jitable
@@ -172,7 +175,7 @@ def _auto(st, lim, gx, gy, gz, z_down, dt, xy_speed_m_s, yaw):  # noqa: ANN001, 
 
 @register_jitable
 def _landing(ground_z_m):  # noqa: ANN001, ANN202
-    return _POSITION, ground_z_m - LAND_PRESS_M, 0.0, 0.0
+    return POSITION, ground_z_m - LAND_PRESS_M, 0.0, 0.0
 
 
 @register_jitable
@@ -189,10 +192,10 @@ def _adopt(st, lim, target, has_previous, previous, since_last):  # noqa: ANN001
     tol_a = jerk * window + LOCK_ACCEL_M_S2
     tol_v = 0.5 * jerk * window * window + LOCK_VELOCITY_M_S
     tol_p = jerk * window ** 3 / 6.0 + LOCK_POSITION_M
-    goals = _sample_goals(st, SAMPLE, 0.0)
+    goals = sample_goals(st, SAMPLE, 0.0)
     for i in range(3):
         kind, pg, vg, ag = goals[i]
-        if kind == _ACCELERATION:
+        if kind == ACCELERATION:
             continue
         if has_previous and previous[i][0] == kind:
             _, bp, bv, ba = previous[i]
@@ -202,7 +205,7 @@ def _adopt(st, lim, target, has_previous, previous, since_last):  # noqa: ANN001
             st[A + i] += ag - ba
             if abs(vg - bv) <= tol_v:
                 st[V + i] += vg - bv
-                if kind == _POSITION and abs(pg - bp) <= tol_p:
+                if kind == POSITION and abs(pg - bp) <= tol_p:
                     st[P + i] += pg - bp
     st[AGE] = 0.0
 
@@ -210,8 +213,8 @@ def _adopt(st, lim, target, has_previous, previous, since_last):  # noqa: ANN001
 @register_jitable
 def _step_axes(st, lim, goals, z_down, dt, xy_speed_m_s):  # noqa: ANN001, ANN202
     v = lim[XY_VEL] if xy_speed_m_s != xy_speed_m_s else min(xy_speed_m_s, lim[XY_VEL])
-    gx, gy = _limit_horizontal(goals[0], goals[1], st[V], st[V + 1], v, lim[XY_ACC])
-    gz = _limit_vertical(goals[2], st[V + 2], lim[Z_UP], z_down, lim[Z_ACC])
+    gx, gy = limit_horizontal(goals[0], goals[1], st[V], st[V + 1], v, lim[XY_ACC])
+    gz = limit_vertical(goals[2], st[V + 2], lim[Z_UP], z_down, lim[Z_ACC])
     sx, sy = _horizontal_shares(st, lim, gx, gy, v)
     a, j = lim[XY_ACC], lim[JERK]
     _step_axis(st, 0, gx, v * sx, v * sx, a * sx, j * sx, dt)
@@ -226,9 +229,9 @@ def _horizontal_shares(st, lim, gx, gy, v_max):  # noqa: ANN001, ANN202
     carry it at the limits.  For a straight move from rest this is the direction of the move."""
     per_velocity = v_max / lim[XY_ACC]
     per_accel = v_max / lim[JERK]
-    dx = ((abs(st[P] - gx[1]) if gx[0] == _POSITION else 0.0) + abs(st[V] - gx[2]) * per_velocity
+    dx = ((abs(st[P] - gx[1]) if gx[0] == POSITION else 0.0) + abs(st[V] - gx[2]) * per_velocity
           + abs(st[A] - gx[3]) * per_accel)
-    dy = ((abs(st[P + 1] - gy[1]) if gy[0] == _POSITION else 0.0) + abs(st[V + 1] - gy[2]) * per_velocity
+    dy = ((abs(st[P + 1] - gy[1]) if gy[0] == POSITION else 0.0) + abs(st[V + 1] - gy[2]) * per_velocity
           + abs(st[A + 1] - gy[3]) * per_accel)
     norm = math.hypot(dx, dy)
     if norm < _EPS:
@@ -256,88 +259,22 @@ def _step_yaw(st, lim, yaw, yaw_rate, age, dt):  # noqa: ANN001, ANN202
 
 
 @register_jitable
-def _sample_goals(t, at, age):  # noqa: ANN001, ANN202
-    """The goals of the sample in ``t[at:at + 11]``, ``age`` seconds after it arrived (extrapolated for
-    EXTRAPOLATION_LIMIT_S)."""
-    frozen = age > EXTRAPOLATION_LIMIT_S
-    tau = EXTRAPOLATION_LIMIT_S if frozen else age
-    return (_axis_goal(t[at], t[at + 3], t[at + 6], tau, frozen),
-            _axis_goal(t[at + 1], t[at + 4], t[at + 7], tau, frozen),
-            _axis_goal(t[at + 2], t[at + 5], t[at + 8], tau, frozen))
-
-
-@register_jitable
-def _axis_goal(p, v, a, tau, frozen):  # noqa: ANN001, ANN202
-    """One axis of a sample (NaN = unset) as a goal ``tau`` seconds after it arrived."""
-    v0 = 0.0 if v != v else v
-    a0 = 0.0 if a != a else a
-    if p == p:
-        if frozen and (v0 != 0.0 or a0 != 0.0):
-            return _STOP  # a trajectory sample gone stale: stop smoothly rather than turn back to it
-        return _POSITION, p + tau * (v0 + 0.5 * a0 * tau), v0 + a0 * tau, a0
-    if v == v:
-        return _VELOCITY, 0.0, v0 + a0 * tau, 0.0 if frozen else a0
-    if a == a:  # once frozen, keep the velocity reached
-        return _ACCELERATION, 0.0, 0.0, 0.0 if frozen else a0
-    return _STOP
-
-
-@register_jitable
-def _limit_horizontal(gx, gy, vx_now, vy_now, v_max, a_max):  # noqa: ANN001, ANN202
-    """Keep the horizontal goal velocity and acceleration within their norms (extrapolation can leave them)."""
-    if gx[0] == _ACCELERATION or gy[0] == _ACCELERATION:
-        ax = gx[3] if gx[0] == _ACCELERATION else 0.0
-        ay = gy[3] if gy[0] == _ACCELERATION else 0.0
-        norm = math.hypot(ax, ay)
-        gx = _toward_velocity_limit(gx, ax, norm, vx_now, v_max)
-        gy = _toward_velocity_limit(gy, ay, norm, vy_now, v_max)
-    speed = math.hypot(gx[2], gy[2])
-    if speed > v_max:
-        k = v_max / speed
-        gx, gy = (gx[0], gx[1], gx[2] * k, 0.0), (gy[0], gy[1], gy[2] * k, 0.0)
-    accel = math.hypot(gx[3], gy[3])
-    if accel > a_max:
-        k = a_max / accel
-        gx, gy = (gx[0], gx[1], gx[2], gx[3] * k), (gy[0], gy[1], gy[2], gy[3] * k)
-    return gx, gy
-
-
-@register_jitable
-def _limit_vertical(gz, vz, v_up, v_down, a_max):  # noqa: ANN001, ANN202
-    kind, pg, vg, ag = _toward_velocity_limit(gz, gz[3], abs(gz[3]), vz, v_up if gz[3] > 0.0 else v_down)
-    if not -v_down <= vg <= v_up:
-        vg, ag = max(-v_down, min(v_up, vg)), 0.0
-    return kind, pg, vg, max(-a_max, min(a_max, ag))
-
-
-@register_jitable
-def _toward_velocity_limit(goal, accel, norm, v_now, v_max):  # noqa: ANN001, ANN202
-    """An acceleration-only axis runs at its acceleration toward the velocity limit along the acceleration's
-    direction (``norm``: the acceleration's magnitude over the axes it shares a limit with)."""
-    if goal[0] != _ACCELERATION:
-        return goal
-    if norm <= LOCK_ACCEL_M_S2:
-        return _VELOCITY, 0.0, v_now, 0.0
-    return _ACCELERATION, 0.0, v_max * accel / norm, accel
-
-
-@register_jitable
 def _step_axis(st, i, goal, v_up, v_down, acc, jerk, dt):  # noqa: ANN001, ANN202
     """Advance axis ``i`` of the reference by ``dt`` toward ``goal`` (limits already shared out)."""
     kind, pg, vg, ag = goal
-    if kind == _ACCELERATION:  # a velocity goal reached at no more than the commanded acceleration
-        kind, acc, ag = _VELOCITY, min(acc, abs(ag)), 0.0
+    if kind == ACCELERATION:  # a velocity goal reached at no more than the commanded acceleration
+        kind, acc, ag = VELOCITY, min(acc, abs(ag)), 0.0
     ev, ea = st[V + i] - vg, st[A + i] - ag
-    e = st[P + i] - pg if kind == _POSITION else 0.0
+    e = st[P + i] - pg if kind == POSITION else 0.0
     if abs(ev) <= LOCK_VELOCITY_M_S and abs(ea) <= LOCK_ACCEL_M_S2 and abs(e) <= LOCK_POSITION_M:
         # On the goal: follow it exactly.  Its jerk is zero between samples.
         step = dt * (vg + 0.5 * ag * dt)
-        st[P + i] = pg + step if kind == _POSITION else st[P + i] + step
+        st[P + i] = pg + step if kind == POSITION else st[P + i] + step
         st[V + i], st[A + i] = vg + ag * dt, ag
         return
     # A goal within the overall limits stays reachable even where an axis has only a share of them.
     v_up, v_down, acc = max(v_up, abs(vg)), max(v_down, abs(vg)), max(acc, abs(ag))
-    if kind == _POSITION:
+    if kind == POSITION:
         s = 1.0 if e < 0.0 or (e == 0.0 and ev < 0.0) else -1.0
         v_fwd = (v_up if s > 0.0 else v_down) - s * vg
         j = s * position_jerk(-abs(e), s * ev, s * ea, v_fwd, acc - s * ag, max(acc + s * ag, _EPS), jerk, dt)
