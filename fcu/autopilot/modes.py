@@ -61,6 +61,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from fcu.autopilot.battery import WARNING_CRITICAL, WARNING_EMERGENCY, WARNING_LOW
 from fcu.autopilot.mission import NAV_TAKEOFF, Home, MissionItem
 from fcu.autopilot.mission_mode import MissionRunner
 from fcu.autopilot.mode_rules import PX4_RULES, ModeRules
@@ -91,10 +92,8 @@ EVENT_QUEUE_MAX = 64  # the oldest events go first when nobody drains the queue
 _RESTING_MODES = (HOLD, LAND, RTL, TAKEOFF, Mode.MISSION, Mode.BRAKE, *MANUAL_MODES)
 _MODE_SOURCES = {HOLD: "hold", OFFBOARD: "offboard", TAKEOFF: "takeoff", LAND: "land", RTL: "rtl",
                  Mode.MISSION: "mission", Mode.BRAKE: "hold", **{mode: "hold" for mode in MANUAL_MODES}}
-# Battery warning levels (battery_status.warning): NONE, LOW, CRITICAL, EMERGENCY
-BATTERY_LOW, BATTERY_CRITICAL, BATTERY_EMERGENCY = 1, 2, 3
-_BATTERY_TEXTS = {BATTERY_LOW: "Low battery level", BATTERY_CRITICAL: "Critical battery level",
-                  BATTERY_EMERGENCY: "Emergency battery level"}
+_BATTERY_TEXTS = {WARNING_LOW: "Low battery level", WARNING_CRITICAL: "Critical battery level",
+                  WARNING_EMERGENCY: "Emergency battery level"}
 
 
 class ModeStateMachine:
@@ -183,7 +182,7 @@ class ModeStateMachine:
             return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Arming denied: no manual control input")
         if not force and self.mode == Mode.MISSION and not self.mission.has_items:
             return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Arming denied: no valid mission")
-        if not force and self.battery_warning >= BATTERY_CRITICAL:
+        if not force and self.battery_warning >= WARNING_CRITICAL:
             return self._refuse(MAV_RESULT_TEMPORARILY_REJECTED, "Arming denied: battery critical")
         self.armed = True
         self._stage = None
@@ -320,10 +319,10 @@ class ModeStateMachine:
         if level <= self.battery_warning:
             return
         self.battery_warning = level
-        action = {2: {BATTERY_CRITICAL: LAND, BATTERY_EMERGENCY: LAND},
-                  3: {BATTERY_CRITICAL: RTL, BATTERY_EMERGENCY: LAND}}.get(low_battery_action, {}).get(level)
+        action = {2: {WARNING_CRITICAL: LAND, WARNING_EMERGENCY: LAND},
+                  3: {WARNING_CRITICAL: RTL, WARNING_EMERGENCY: LAND}}.get(low_battery_action, {}).get(level)
         if action is None or not self.armed or now.landed:
-            self._say(SEVERITY_CRITICAL if level > BATTERY_LOW else SEVERITY_WARNING, _BATTERY_TEXTS[level])
+            self._say(SEVERITY_CRITICAL if level > WARNING_LOW else SEVERITY_WARNING, _BATTERY_TEXTS[level])
             return
         self._battery_action = action
         self._loss_wall = now.wall_t
