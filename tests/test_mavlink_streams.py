@@ -96,8 +96,8 @@ def test_px4_default_tables_are_streamable_and_heartbeat_is_one_hertz():
 def test_streams_start_at_their_start_time_and_keep_that_phase():
     # a fleet's vehicle starts its streams a few steps after the others, so their messages do not coincide
     sched = StreamScheduler({"HEARTBEAT": 1.0, "ATTITUDE": 50.0}, start_s=0.007)
-    assert sched.next_due() == pytest.approx(0.007)
+    assert sched.table.next_s[sched.row] == pytest.approx(0.007)
     assert sched.due(0.001) == [] and sched.due(0.006) == []
     assert sorted(sched.due(0.007)) == ["ATTITUDE", "HEARTBEAT"]
     assert sched.due(0.026) == [] and sched.due(0.027) == ["ATTITUDE"]
-    assert sched.next_due() == pytest.approx(0.047)
+    assert sched.table.next_s[sched.row] == pytest.approx(0.047)

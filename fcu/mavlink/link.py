@@ -137,11 +137,6 @@ class DelayedLink(abc.ABC):
     def dropped_overflow(self) -> int:
         return self._in.dropped_overflow + self._out.dropped_overflow
 
-    def next_release(self) -> float:
-        """Simulated time at which the link next has something to move: a datagram due out of either
-        delay line (inf: nothing queued)."""
-        return min(self.next_in(), self.next_out())
-
     def next_in(self) -> float:
         """When a received datagram's transport delay next elapses (inf: none is queued)."""
         return self._in.next_release()

@@ -116,10 +116,6 @@ class StreamScheduler:
         n = row_due(t.interval, t.t0, t.k, t.next_s, self.row, sim_now, t.scratch)
         return [t.columns[m] for m in t.scratch[:n].tolist()]
 
-    def next_due(self) -> float:
-        """The simulated time at which :meth:`due` next has a message (-inf: at once)."""
-        return float(self.table.next_s[self.row]) - _EPS_S
-
     def set_interval(self, message: int | str, interval_us: float) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL: −1 disables, 0 restores the default, > 0 is the interval in µs.
         Returns the MAV_RESULT for the COMMAND_ACK."""
