@@ -1,8 +1,9 @@
 """When each vehicle's edges next have something to do, and which are due by a time, without a scan.
 
 The loop asks every step whether some vehicle is due; a step with traffic asks which.  A scan of the
-fleet's array for each (two numpy calls, 5-6 µs a step in the loop for one vehicle) costs more than the
-visit it finds, so the times sit in a heap: asking is a look at its top, finding the due ones pops them.
+fleet's array for each (two numpy calls, about 12 µs of a step with traffic in the loop for one vehicle,
+measured) costs about what the visit it finds does, so the times sit in a heap: asking is a look at its
+top, finding the due ones pops them.
 An entry superseded by a later :meth:`WakeTimes.set` stays in the heap until its time and is dropped
 then, so the earliest time is never later than the true one: at worst a step looks once for nothing.
 """

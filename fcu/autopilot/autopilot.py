@@ -140,9 +140,10 @@ class Autopilot:
     # ------------------------------------------------------------------ the fleet's calls
 
     def announce(self, severity: int, text: str, wall_t: float) -> None:
-        """Say ``text`` (MAV_SEVERITY ``severity``) on the vehicle's event stream: for what the edges refuse
-        (a message they cannot read, a parameter out of range, a command they decode), so that it goes
-        out the way the autopilot's own events go.  A text the autopilot has just said is not said again."""
+        """Say ``text`` (MAV_SEVERITY ``severity``) on the vehicle's event stream now, the vehicle noted for a
+        visit: what the edges refuse (a message they cannot read, a parameter out of range, a command they
+        decode), and what a call says without waking the mode logic (a clamped setpoint), so that it goes
+        out the way the mode logic's events go.  A text the autopilot has just said is not said again."""
         self._events.say(severity, text, wall_t)
         self.fleet.noted.add(self.index)
 

@@ -196,9 +196,10 @@ class FleetTelemetry:
     def step(self, wall_t: float, unix_t: float) -> dict[int, dict[int, list[str]]]:
         """After a fleet step: the compiled streams handed to their links; the rest, by vehicle and
         endpoint, for the vehicles' builders (the vehicles to visit now)."""
-        t, w = self.fleet.t, self.work if TELEMETRY.ready else self._scheduling_only
+        t = self.fleet.t
         if t + _EPS_S < self.schedule.earliest[0]:
             return {}  # no row is due: the kernel would look at each and return
+        w = self.work if TELEMETRY.ready else self._scheduling_only
         datagrams, pairs = pack_streams(self.schedule, w, self.fleet, unix_t)
         if datagrams:
             rows = w.datagrams[:datagrams].tolist()

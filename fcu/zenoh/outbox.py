@@ -3,13 +3,14 @@
 A ``put`` costs the caller a few µs on a quiet machine, but it takes locks that zenoh's own threads
 hold while they batch and write; on a loaded machine the caller waits for them to be scheduled again
 (measured: a fleet's loop spent a quarter of its time inside ``put``).  The loop hands each encoded
-sample to an :class:`Outbox` instead, and the outbox's thread puts them in order; zenoh's ``put``
-releases the GIL while it works, so the loop runs on meanwhile.  The samples of a step are handed
-over together (:meth:`Outbox.flush`, once per step): a fleet publishes tens of samples in some steps,
-and waking the thread for each one made the two threads trade the GIL that often.  The thread blocks
-on a ``queue.SimpleQueue`` (C, no polling): an idle plane wakes nobody.  The queue is bounded by
-count: when zenoh cannot keep up, new samples are refused (the caller counts them as dropped) rather
-than growing the process without limit.
+sample to an :class:`Outbox` instead, and the outbox's thread puts them in order, so the loop never
+waits inside ``put`` for zenoh's threads (the two threads still take turns on the GIL: a thread putting
+flat out beside one that only counts left the process at 0.97 s of CPU per second).  The samples of a
+step are handed over together (:meth:`Outbox.flush`, once per step), so a fleet's step wakes the thread
+once, not once per sample (100 vehicles: 0.48-0.55 -> 0.54-0.58 of real time).  The thread blocks on a
+``queue.SimpleQueue`` (C, no polling): an idle plane wakes nobody.  The queue is bounded by count: when
+zenoh cannot keep up, new samples are refused (the caller counts them as dropped) rather than growing
+the process without limit.
 """
 
 from __future__ import annotations
